@@ -14,8 +14,11 @@ fn train_step(c: &mut Criterion) {
         max_agents: 4,
         ..Default::default()
     });
+    #[allow(unused_mut)]
+    let mut backends = vec![("flex", Device::flex())];
+    #[cfg(feature = "ndarray")]
     #[allow(deprecated)]
-    let backends = [("flex", Device::flex()), ("ndarray", Device::ndarray())];
+    backends.push(("ndarray", Device::ndarray()));
     let mut group = c.benchmark_group("train_step");
     for (backend, device) in backends {
         let ad = device.autodiff();
