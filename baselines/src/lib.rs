@@ -2,9 +2,11 @@
 //!
 //! One model per folder, its `Config` beside it, its `Predictor` impl last.
 //! - [`reference`](mod@reference): a small GRU predictor for tests and the README tutorial.
+//! - [`groupnet`]: GroupNet (CVPR 2022) on NBA, with parity to the original code.
 #![warn(missing_docs)]
 
 pub mod common;
 pub mod graph_tern;
+pub mod groupnet;
 pub mod reference;
 pub mod ssagcn;

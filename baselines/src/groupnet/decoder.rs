@@ -1,0 +1,217 @@
+//! The residual decomposed decoder ("RES", `num_decompose = 2` blocks).
+//!
+//! Upstream: `model/GroupNet_nba.py` (`DecomposeBlock`, `Decoder`). Spec: `groupnet.md` §2.5,
+//! §2.6.
+
+use burn::nn::{Initializer, Linear};
+use burn::prelude::*;
+use burn::tensor::activation::{relu, sigmoid, tanh};
+
+use super::mlp::{Mlp, MlpConfig, linear_zero_bias};
+
+/// Conv1d output channels (`channel_out = 32`).
+pub const CONV_CHANNELS: usize = 32;
+/// GRU hidden width (`dim_embedding_key = 96`).
+pub const GRU_HIDDEN: usize = 96;
+/// Conv1d kernel (`dim_kernel = 3`, stride 1, padding 1).
+pub const CONV_KERNEL: usize = 3;
+
+/// Kaiming-normal with PyTorch's defaults (`fan_in`, gain √2 for `leaky_relu(a=0)`).
+fn kaiming_normal() -> Initializer {
+    Initializer::KaimingNormal {
+        gain: 2f64.sqrt(),
+        fan_out_only: false,
+    }
+}
+
+/// Configuration of [`DecomposeBlock`].
+#[derive(Config, Debug)]
+pub struct DecomposeBlockConfig {
+    /// Past steps `T_p` (5).
+    pub past_len: usize,
+    /// Future steps `T_f` (10).
+    pub future_len: usize,
+    /// Width of the conditioning vector `c = concat(past_feature, z)` (288).
+    pub cond_dim: usize,
+}
+
+/// A single-layer GRU in PyTorch's layout: one input and one hidden affine map for the three
+/// gates stacked `[r; z; n]` (`weight_ih_l0`, `weight_hh_l0`, `bias_ih_l0`, `bias_hh_l0`),
+/// `n = tanh(W_in x + b_in + r ⊙ (W_hn h + b_hn))`, `h' = (1 − z) ⊙ n + z ⊙ h`.
+#[derive(Module, Debug)]
+pub struct StackedGru {
+    /// Input → gates, `[d_in, 3·H]` (Burn layout of `weight_ih_l0`).
+    pub ih: Linear,
+    /// Hidden → gates, `[H, 3·H]`.
+    pub hh: Linear,
+}
+
+impl StackedGru {
+    fn new(d_in: usize, d_hidden: usize, device: &Device) -> Self {
+        Self {
+            ih: linear_zero_bias(d_in, 3 * d_hidden, kaiming_normal(), device),
+            hh: linear_zero_bias(d_hidden, 3 * d_hidden, kaiming_normal(), device),
+        }
+    }
+
+    /// Runs the sequence from a zero state and returns the last hidden state.
+    ///
+    /// # Shapes
+    /// - `x`: `[R, T, d_in]` → `[R, H]`
+    pub fn last_state(&self, x: Tensor<3>) -> Tensor<2> {
+        let [r, t, _] = x.dims();
+        let h3 = self.hh.weight.dims()[1];
+        let hd = h3 / 3;
+        let gi = self.ih.forward(x); // [R, T, 3H], all steps at once
+        let mut h = Tensor::<2>::zeros([r, hd], &gi.device());
+        for step in 0..t {
+            let gi_t = gi
+                .clone()
+                .slice([0..r, step..step + 1, 0..h3])
+                .reshape([r, h3]);
+            let gh = self.hh.forward(h.clone());
+            let rz = sigmoid(
+                gi_t.clone().slice([0..r, 0..2 * hd]) + gh.clone().slice([0..r, 0..2 * hd]),
+            );
+            let reset = rz.clone().slice([0..r, 0..hd]);
+            let update = rz.slice([0..r, hd..2 * hd]);
+            let n = tanh(gi_t.slice([0..r, 2 * hd..h3]) + reset * gh.slice([0..r, 2 * hd..h3]));
+            h = n.clone() + update * (h - n);
+        }
+        h
+    }
+}
+
+/// One decompose block: `d = x_true − x̂_prev` → Conv1d(2→32, k 3, pad 1) + ReLU → GRU(32→96)
+/// → `e = concat(c, h)` → `x̂` (past) and `ŷ` (future offsets).
+#[derive(Module, Debug)]
+pub struct DecomposeBlock {
+    /// `conv_past` as a Linear over the 3-step window: input index `channel·3 + tap`, i.e. the
+    /// PyTorch weight `[32, 2, 3]` flattened to `[32, 6]` (and transposed to Burn's layout).
+    pub conv_past: Linear,
+    /// `encoder_past`.
+    pub encoder_past: StackedGru,
+    /// `decoder_x`: 384 → 512 → 256 → 2·T_p.
+    pub decoder_x: Mlp,
+    /// `decoder_y`: 384 → 512 → 256 → 2·T_f.
+    pub decoder_y: Mlp,
+    #[module(skip)]
+    past_len: usize,
+    #[module(skip)]
+    future_len: usize,
+}
+
+impl DecomposeBlockConfig {
+    /// Builds the block: Kaiming-normal conv and GRU weights with zero biases, PyTorch-default
+    /// MLPs.
+    pub fn init(&self, device: &Device) -> DecomposeBlock {
+        let d = self.cond_dim + GRU_HIDDEN;
+        DecomposeBlock {
+            conv_past: linear_zero_bias(2 * CONV_KERNEL, CONV_CHANNELS, kaiming_normal(), device),
+            encoder_past: StackedGru::new(CONV_CHANNELS, GRU_HIDDEN, device),
+            decoder_x: MlpConfig::new(d, vec![512, 256], 2 * self.past_len).init(device),
+            decoder_y: MlpConfig::new(d, vec![512, 256], 2 * self.future_len).init(device),
+            past_len: self.past_len,
+            future_len: self.future_len,
+        }
+    }
+}
+
+impl DecomposeBlock {
+    /// # Shapes
+    /// - `x_true`, `x_hat`: `[R, T_p, 2]`; `cond`: `[R, cond_dim]`
+    /// - returns `(x̂ [R, T_p, 2], ŷ [R, T_f, 2])`
+    pub fn forward(
+        &self,
+        x_true: Tensor<3>,
+        x_hat: Tensor<3>,
+        cond: Tensor<2>,
+    ) -> (Tensor<3>, Tensor<3>) {
+        let [r, t, _] = x_true.dims();
+        let d = x_true - x_hat;
+        // Zero padding of one step on each side, then the 3-step windows.
+        let zero = Tensor::<3>::zeros([r, 1, 2], &d.device());
+        let padded = Tensor::cat(vec![zero.clone(), d, zero], 1); // [R, T+2, 2]
+        let taps: Vec<Tensor<3>> = (0..CONV_KERNEL)
+            .map(|k| padded.clone().slice([0..r, k..k + t, 0..2]))
+            .collect();
+        let windows = Tensor::stack::<4>(taps, 3).reshape([r, t, 2 * CONV_KERNEL]); // c·3 + k
+        let embed = relu(self.conv_past.forward(windows)); // [R, T, 32]
+        let state = self.encoder_past.last_state(embed); // [R, 96]
+        let e = Tensor::cat(vec![cond, state], 1);
+        let xh = self
+            .decoder_x
+            .forward(e.clone())
+            .reshape([r, self.past_len, 2]);
+        let yh = self.decoder_y.forward(e).reshape([r, self.future_len, 2]);
+        (xh, yh)
+    }
+}
+
+/// Configuration of [`Decoder`].
+#[derive(Config, Debug)]
+pub struct DecoderConfig {
+    /// Past steps.
+    #[config(default = 5)]
+    pub past_len: usize,
+    /// Future steps.
+    #[config(default = 10)]
+    pub future_len: usize,
+    /// `(2 + scales)·H + zdim` (288).
+    #[config(default = 288)]
+    pub cond_dim: usize,
+    /// Blocks (`num_decompose`).
+    #[config(default = 2)]
+    pub blocks: usize,
+}
+
+/// The chained blocks: reconstruction `Σ x̂_i`, prediction `Σ ŷ_i + anchor`.
+#[derive(Module, Debug)]
+pub struct Decoder {
+    /// `decompose.<i>`.
+    pub decompose: Vec<DecomposeBlock>,
+}
+
+impl DecoderConfig {
+    /// Builds the decoder.
+    pub fn init(&self, device: &Device) -> Decoder {
+        let block = DecomposeBlockConfig::new(self.past_len, self.future_len, self.cond_dim);
+        Decoder {
+            decompose: (0..self.blocks).map(|_| block.init(device)).collect(),
+        }
+    }
+}
+
+impl Decoder {
+    /// Decodes one row per (agent, sample).
+    ///
+    /// # Shapes
+    /// - `cond`: `[R, cond_dim]` = `concat(past_feature, z)`; `x_true`: `[R, T_p, 2]` (the
+    ///   absolute observed past); `anchor`: `[R, 1, 2]`
+    /// - returns `(prediction [R, T_f, 2] absolute, reconstruction [R, T_p, 2])`
+    pub fn forward(
+        &self,
+        cond: Tensor<2>,
+        x_true: Tensor<3>,
+        anchor: Tensor<3>,
+    ) -> (Tensor<3>, Tensor<3>) {
+        let mut x_hat = x_true.zeros_like();
+        let mut pred: Option<Tensor<3>> = None;
+        let mut rec: Option<Tensor<3>> = None;
+        for block in &self.decompose {
+            let (xh, yh) = block.forward(x_true.clone(), x_hat, cond.clone());
+            x_hat = xh.clone();
+            pred = Some(match pred {
+                None => yh,
+                Some(p) => p + yh,
+            });
+            rec = Some(match rec {
+                None => xh,
+                Some(r) => r + xh,
+            });
+        }
+        let pred = pred.expect("at least one block");
+        let rec = rec.expect("at least one block");
+        (pred + anchor, rec)
+    }
+}

@@ -1,0 +1,268 @@
+//! Structural and behavioural tests of the GroupNet port (parity with the original is in
+//! `tests/tests/groupnet_parity.rs`).
+
+use std::sync::Arc;
+
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::prelude::*;
+use sswnp::{Predictor, Scene, SceneBatcher, SswnpConfig};
+
+use super::draws::DeviceDraws;
+use super::interaction::{hyper_incidence, pairwise_incidence};
+use super::model::{GroupNetConfig, NoisyAnchor};
+use super::{PAPER_LAMBDA, PAPER_OMEGA, PARAMS};
+
+fn floats<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().try_to_vec::<f32>().unwrap()
+}
+
+/// Synthetic NBA-like scenes: 11 agents on a 28 × 15 court, smooth random walks.
+fn scenes(n: usize, seed: u64) -> Vec<Scene> {
+    let mut s = crate::graph_tern::draws::HostDraws::new(seed);
+    (0..n)
+        .map(|_| {
+            let mut past = Vec::new();
+            let mut future = Vec::new();
+            for _ in 0..11 {
+                let (mut x, mut y) = (s.next_f32() * 28.0, s.next_f32() * 15.0);
+                let (vx, vy) = (s.next_f32() - 0.5, s.next_f32() - 0.5);
+                for t in 0..15 {
+                    x += vx + 0.1 * (s.next_f32() - 0.5);
+                    y += vy + 0.1 * (s.next_f32() - 0.5);
+                    if t < 5 {
+                        past.push([x, y]);
+                    } else {
+                        future.push([x, y]);
+                    }
+                }
+            }
+            Scene::complete(5, 10, 0.4, past, future, Default::default())
+        })
+        .collect()
+}
+
+#[test]
+fn parameter_count_is_the_originals() {
+    let model = GroupNetConfig::new().init(&Device::flex());
+    assert_eq!(model.num_params(), PARAMS);
+    // Parts of spec §2.7.
+    assert_eq!(model.past_encoder.num_params(), 812_320);
+    assert_eq!(model.future_encoder.num_params(), 906_432);
+    assert_eq!(model.pz_layer.num_params(), 16_448);
+    assert_eq!(model.decoder.num_params(), 1_404_540);
+    assert_eq!(model.past_encoder.interaction.num_params(), 212_168);
+    assert_eq!(
+        model.past_encoder.interaction_hyper[0].num_params(),
+        283_340
+    );
+    assert_eq!(
+        model.future_encoder.encoder.interaction_hyper[0].num_params(),
+        283_196
+    );
+}
+
+#[test]
+fn shapes_of_features_samples_and_loss() {
+    let device = Device::flex();
+    let model = GroupNetConfig::new().init(&device);
+    let batch = SceneBatcher::default().batch_scenes(&scenes(3, 1), &device);
+    let f = model.encode(&batch.observed);
+    assert_eq!(f.past_feature.dims(), [33, 256]);
+    assert_eq!(model.agent_features(&f).dims(), [3, 11, 256]);
+    let out = model.decode(&f, 20);
+    assert_eq!(out.dims(), [3, 11, 20, 10, 2]);
+    let loss = model.loss_terms(&f, batch.target.future.clone(), &mut DeviceDraws);
+    let kl = floats(loss.kl)[0];
+    assert!(kl >= 2.0, "KL floor: {kl}");
+    assert!(floats(loss.total)[0].is_finite());
+}
+
+#[test]
+fn incidence_matrices_follow_the_original() {
+    let device = Device::flex();
+    let m = floats(pairwise_incidence(3, &device));
+    // Row e = i·3 + j: +1 at i and at j; self-pairs hold a single 2.
+    assert_eq!(&m[0..3], &[2.0, 0.0, 0.0]); // (0, 0)
+    assert_eq!(&m[3..6], &[1.0, 1.0, 0.0]); // (0, 1)
+    assert_eq!(&m[21..24], &[0.0, 1.0, 1.0]); // (2, 1)
+    // Top-2 groups on a hand-made similarity: agent 0 is closest to 2, 1 to 0, 2 to 1.
+    let c = Tensor::<3>::from_data(
+        TensorData::new(
+            vec![1.0f32, 0.1, 0.5, 0.6, 1.0, 0.2, 0.0, 0.9, 1.0],
+            [1, 3, 3],
+        ),
+        &device,
+    );
+    let h = floats(hyper_incidence(c.clone(), 2));
+    assert_eq!(h, vec![1.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0]);
+    assert_eq!(hyper_incidence(c, 3).dims(), [1, 1, 3]);
+}
+
+/// Standard deviation and mean of a parameter's values.
+struct Stats {
+    want: &'static str,
+    path: Vec<String>,
+    found: Vec<(f64, f64, usize)>,
+}
+
+impl ModuleVisitor for Stats {
+    fn enter_module(&mut self, name: &str, _c: &str) {
+        self.path.push(name.into());
+    }
+    fn exit_module(&mut self, _n: &str, _c: &str) {
+        self.path.pop();
+    }
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        if self.path.join(".").ends_with(self.want) {
+            let v = floats(param.val());
+            let n = v.len() as f64;
+            let mean = v.iter().map(|&x| x as f64).sum::<f64>() / n;
+            let var = v.iter().map(|&x| (x as f64 - mean).powi(2)).sum::<f64>() / n;
+            self.found.push((mean, var.sqrt(), v.len()));
+        }
+    }
+}
+
+fn stats(model: &super::GroupNet, want: &'static str) -> Vec<(f64, f64, usize)> {
+    let mut s = Stats {
+        want,
+        path: vec![],
+        found: vec![],
+    };
+    model.visit(&mut s);
+    s.found
+}
+
+#[test]
+fn initialisation_follows_the_original() {
+    let device = Device::flex();
+    device.seed(3);
+    let model = GroupNetConfig::new().init(&device);
+    // Kaiming-normal (fan-in, gain √2): conv fan-in 6, GRU input 32, hidden 96.
+    for (path, fan_in) in [
+        ("conv_past.weight", 6.0),
+        ("encoder_past.ih.weight", 32.0),
+        ("encoder_past.hh.weight", 96.0),
+    ] {
+        let s = stats(&model, path);
+        assert_eq!(s.len(), 2, "{path}: one per block");
+        for (mean, std, _) in s {
+            let want = (2.0f64 / fan_in).sqrt();
+            assert!(
+                mean.abs() < 0.1 * want && (std / want - 1.0).abs() < 0.1,
+                "{path}: {std}"
+            );
+        }
+    }
+    for path in [
+        "conv_past.bias",
+        "encoder_past.ih.bias",
+        "encoder_past.hh.bias",
+    ] {
+        assert!(
+            stats(&model, path).iter().all(|s| s.0 == 0.0 && s.1 == 0.0),
+            "{path}"
+        );
+    }
+    // Posterior head N(0, 0.01²), zero bias.
+    for path in ["out_mlp.weight", "qz_layer.weight"] {
+        let s = stats(&model, path);
+        assert_eq!(s.len(), 1);
+        assert!((s[0].1 / 0.01 - 1.0).abs() < 0.05, "{path}: {}", s[0].1);
+    }
+    for path in ["out_mlp.bias", "qz_layer.bias"] {
+        assert!(stats(&model, path).iter().all(|s| s.1 == 0.0 && s.0 == 0.0));
+    }
+    // Default Linear: U(±1/√fan_in), std = 1/√(3·fan_in); the prior layer keeps it.
+    let s = stats(&model, "pz_layer.weight")[0];
+    assert!((s.1 * (3.0f64 * 256.0).sqrt() - 1.0).abs() < 0.05);
+}
+
+#[test]
+fn noisy_view_anchor_is_a_setting() {
+    let device = Device::flex();
+    let batch = SceneBatcher::default().batch_scenes(&scenes(2, 4), &device);
+    let noisy = batch
+        .observed
+        .with_past(batch.observed.past.clone().add_scalar(0.5));
+    for (anchor, shift) in [(NoisyAnchor::Noisy, 0.5f32), (NoisyAnchor::Clean, 0.0)] {
+        let model = GroupNetConfig::new()
+            .with_noisy_anchor(anchor)
+            .init(&device);
+        let (c, n) = model.encode_views(&batch.observed, &noisy);
+        let (ca, na) = (floats(c.anchor.clone()), floats(n.anchor.clone()));
+        assert!(
+            ca.iter()
+                .zip(&na)
+                .all(|(a, b)| (b - a - shift).abs() < 1e-5)
+        );
+        // The noisy past itself stays noisy either way (reconstruction target = X̃).
+        let (cp, np) = (floats(c.past), floats(n.past));
+        assert!(cp.iter().zip(&np).all(|(a, b)| (b - a - 0.5).abs() < 1e-5));
+        // One 2B encoder pass gives the clean view the clean features.
+        device.seed(9);
+        let f = model.encode(&batch.observed);
+        assert_eq!(f.past_feature.dims(), c.past_feature.dims());
+    }
+}
+
+#[test]
+fn sswnp_wrapper_trains_one_step_and_the_noise_head_reads_256_features() {
+    use burn::optim::{AdamConfig, GradientsParams};
+    let device = Device::flex().autodiff();
+    device.seed(2);
+    let batch = SceneBatcher::default().batch_scenes(&scenes(2, 5), &device);
+    let model = SswnpConfig::new(PAPER_OMEGA, PAPER_LAMBDA)
+        .init(GroupNetConfig::new().init(&device), 5, &device)
+        .unwrap();
+    assert_eq!(model.predictor.feature_dim(), 256);
+    let l = model.forward_train(batch.clone());
+    let (total, clean, ss) = (
+        floats(l.total.clone())[0],
+        floats(l.clean.clone())[0],
+        floats(l.ss.clone())[0],
+    );
+    assert!(
+        total > clean && ss > 0.0 && total.is_finite(),
+        "{total} {clean} {ss}"
+    );
+    let mut opt = AdamConfig::new().init();
+    let g = GradientsParams::from_grads(l.total.backward(), &model);
+    let model = opt.step(1e-4, model, g);
+    assert!(floats(model.forward_train(batch).total)[0].is_finite());
+}
+
+#[test]
+fn trains_b_and_b_plus_sswnp_through_sswnp_train_fit() {
+    use sswnp::train::{EpochLogRenderer, FitOptions, fit};
+    let device = Device::flex();
+    let ad = device.clone().autodiff();
+    let all = scenes(6, 7);
+    let train = Arc::new(all[..4].to_vec());
+    let valid = Arc::new(all[4..].to_vec());
+    let mut cfg = super::training_config(1, 2);
+    cfg.epochs = 2;
+    cfg.batch_size = 2;
+    cfg.lr = 1e-3;
+    for sswnp in [
+        SswnpConfig::baseline(),
+        SswnpConfig::new(PAPER_OMEGA, PAPER_LAMBDA),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        ad.seed(5);
+        let model = sswnp.init(GroupNetConfig::new().init(&ad), 5, &ad).unwrap();
+        let opts = FitOptions {
+            dir: dir.path().to_path_buf(),
+            resume: false,
+            renderer: Some(Box::new(EpochLogRenderer::new(
+                Box::new(std::io::sink()),
+                "groupnet",
+            ))),
+        };
+        let (best, report) = fit(model, train.clone(), valid.clone(), &cfg, opts, &device).unwrap();
+        assert!(report.best_valid_loss.is_finite(), "{report:?}");
+        let batch = SceneBatcher::default().batch_scenes(&valid, &device);
+        let out = best.predict(&batch.observed, 3);
+        assert_eq!(out.dims(), [2, 11, 3, 10, 2]);
+    }
+}
