@@ -81,6 +81,10 @@
 //! [`train::fit`]; `cargo xtask train` does that from a config file.
 #![warn(missing_docs)]
 
+/// The Burn this crate was built with: depend on it through `sswnp::burn` to get the same
+/// version and features.
+pub use burn;
+
 pub mod eval;
 pub mod metrics;
 pub mod noise;

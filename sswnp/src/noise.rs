@@ -115,38 +115,71 @@ pub fn sample_waypoint_noise(observed: &Observed, noise_mask: Tensor<3>, omega: 
     Tensor::<4>::random(dims, Distribution::Normal(0.0, 1.0), &device).mul_scalar(omega) * mask
 }
 
-/// Mean squared error over the real agents only.
+/// Mean squared error over the waypoints that may carry noise only.
+///
+/// `waypoint_mask` is the predictor's `noise_mask` times the observation's `past_mask`: a
+/// padded agent, a missing point or a point the model never noises is neither a target of the
+/// head nor part of the denominator.
 ///
 /// # Shapes
 /// - `pred`, `target`: `[scenes, agents, T_obs, 2]`
-/// - `agent_mask`: `[scenes, agents]`
+/// - `waypoint_mask`: `[scenes, agents, T_obs]`
 /// - returns `[1]`
-pub fn masked_mse(pred: Tensor<4>, target: Tensor<4>, agent_mask: Tensor<2>) -> Tensor<1> {
-    let [_, _, t, c] = pred.dims();
-    let m = agent_mask.clone().unsqueeze_dims::<4>(&[2, 3]);
+pub fn masked_mse(pred: Tensor<4>, target: Tensor<4>, waypoint_mask: Tensor<3>) -> Tensor<1> {
+    let [_, _, _, c] = pred.dims();
+    let m = waypoint_mask.clone().unsqueeze_dim::<4>(3);
     let se = (pred - target).square() * m;
-    let count = agent_mask.sum().mul_scalar((t * c) as f64).clamp_min(1.0);
+    let count = waypoint_mask.sum().mul_scalar(c as f64).clamp_min(1.0);
     se.sum() / count
 }
 
-/// Mean squared error of each scene over its real agents, summed over scenes.
+/// Mean squared error of each scene over its noisable waypoints, summed over scenes.
 ///
 /// # Shapes
 /// - `pred`, `target`: `[scenes, agents, T_obs, 2]`
-/// - `agent_mask`: `[scenes, agents]`
+/// - `waypoint_mask`: `[scenes, agents, T_obs]`
 /// - returns `[1]`
 pub fn masked_mse_scene_sum(
     pred: Tensor<4>,
     target: Tensor<4>,
-    agent_mask: Tensor<2>,
+    waypoint_mask: Tensor<3>,
 ) -> Tensor<1> {
-    let [s, _, t, c] = pred.dims();
-    let m = agent_mask.clone().unsqueeze_dims::<4>(&[2, 3]);
+    let [_, _, _, c] = pred.dims();
+    let m = waypoint_mask.clone().unsqueeze_dim::<4>(3);
     let se = ((pred - target).square() * m).sum_dims_squeeze::<1, usize>(&[1, 2, 3]);
-    let count = agent_mask
-        .sum_dim(1)
-        .reshape([s])
-        .mul_scalar((t * c) as f64)
+    let count = waypoint_mask
+        .sum_dims_squeeze::<1, usize>(&[1, 2])
+        .mul_scalar(c as f64)
         .clamp_min(1.0);
     (se / count).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn masked_mse_averages_over_noisable_waypoints_only() {
+        let device = Device::flex();
+        // One scene, two agents, three steps. Agent 0: steps 0 and 2 may be noised; agent 1 is
+        // padding. Errors: 1 everywhere, 5 at the masked-out step.
+        let pred = Tensor::<4>::from_data(
+            TensorData::new(
+                vec![
+                    1.0f32, 1.0, 5.0, 5.0, 1.0, 1.0, 9.0, 9.0, 9.0, 9.0, 9.0, 9.0,
+                ],
+                [1, 2, 3, 2],
+            ),
+            &device,
+        );
+        let mask = Tensor::<3>::from_data(
+            TensorData::new(vec![1.0f32, 0.0, 1.0, 0.0, 0.0, 0.0], [1, 2, 3]),
+            &device,
+        );
+        // Four noisable coordinates, each squared error 1: mean 1.
+        let got: f32 = masked_mse(pred.clone(), pred.zeros_like(), mask.clone()).into_scalar();
+        assert!((got - 1.0).abs() < 1e-6, "{got}");
+        let got: f32 = masked_mse_scene_sum(pred.clone(), pred.zeros_like(), mask).into_scalar();
+        assert!((got - 1.0).abs() < 1e-6, "{got}");
+    }
 }

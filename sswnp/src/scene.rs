@@ -162,6 +162,9 @@ pub struct SceneBatch {
     /// training loader from the run seed, the epoch and the batch index, so that a resumed run
     /// draws the same numbers as an uninterrupted one. `None` outside the training loop.
     pub step_seed: Option<u64>,
+    /// 0-based (epoch, batch) of this training step, set by the training loader so that a
+    /// divergence can be reported where it happened. `None` outside the training loop.
+    pub step_index: Option<(usize, usize)>,
 }
 
 impl SceneBatch {
@@ -252,6 +255,7 @@ impl SceneBatcher {
             },
             meta: scenes.iter().map(|s| s.meta.clone()).collect(),
             step_seed: None,
+            step_index: None,
         }
     }
 }

@@ -97,6 +97,7 @@ impl SswnpConfig {
                 noise_prediction: self.noise_prediction,
                 valid_k: 0,
             },
+            guard: None,
         })
     }
 }
@@ -128,6 +129,9 @@ pub struct Sswnp<P> {
     pub head: Option<NoiseHead>,
     #[module(skip)]
     settings: SswnpSettings,
+    /// Set by [`fit`](crate::train::fit): checks every training step for non-finite values.
+    #[module(skip)]
+    pub(crate) guard: Option<std::sync::Arc<crate::train::NonFiniteGuard>>,
 }
 
 /// The losses of one training step, each `[1]`.
@@ -152,6 +156,14 @@ impl<P: Predictor> Sswnp<P> {
     /// Samples drawn per validation step for the `minADE@K` metric.
     pub fn valid_k(&self) -> usize {
         self.settings.valid_k
+    }
+
+    pub(crate) fn with_guard(
+        mut self,
+        guard: std::sync::Arc<crate::train::NonFiniteGuard>,
+    ) -> Self {
+        self.guard = Some(guard);
+        self
     }
 
     /// Sets the samples drawn per validation step (0 turns the metric off).
@@ -182,7 +194,8 @@ impl<P: Predictor> Sswnp<P> {
                 ss: zero,
             };
         }
-        let phi = sample_waypoint_noise(&batch.observed, p.noise_mask(&batch.observed), s.omega);
+        let noise_mask = p.noise_mask(&batch.observed);
+        let phi = sample_waypoint_noise(&batch.observed, noise_mask.clone(), s.omega);
         let noisy = batch
             .observed
             .with_past(batch.observed.past.clone() + phi.clone());
@@ -196,16 +209,17 @@ impl<P: Predictor> Sswnp<P> {
         let ss = match (&self.head, s.noise_prediction) {
             (Some(head), true) => {
                 // Both views through the head in one call, against [0; Φ]. The two halves
-                // have the same agent mask, so the mean over the stacked batch is exactly half
+                // have the same waypoint mask, so the mean over the stacked batch is exactly half
                 // the sum of the two MSEs (and the per-scene sum is their sum).
-                let am = batch.observed.agent_mask.clone();
+                // L_ss is averaged over the waypoints that may be noised, not every point.
+                let wm = noise_mask * batch.observed.past_mask.clone();
                 let feats = Tensor::cat(
                     vec![p.agent_features(&f_clean), p.agent_features(&f_noisy)],
                     0,
                 );
                 let pred = head.forward(feats);
                 let target = Tensor::cat(vec![phi.zeros_like(), phi], 0);
-                let mask = Tensor::cat(vec![am.clone(), am], 0);
+                let mask = Tensor::cat(vec![wm.clone(), wm], 0);
                 match p.loss_reduction() {
                     LossReduction::Mean => masked_mse(pred, target, mask).mul_scalar(2.0),
                     LossReduction::SumOverScenes => masked_mse_scene_sum(pred, target, mask),

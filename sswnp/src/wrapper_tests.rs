@@ -307,7 +307,7 @@ fn scene_summed_noise_loss_is_the_sum_of_per_scene_losses() {
     use crate::noise::{masked_mse, masked_mse_scene_sum};
     let device = Device::flex();
     let batch = SceneBatcher::default().batch_scenes(&scenes(), &device);
-    let am = batch.observed.agent_mask.clone();
+    let am = batch.observed.past_mask.clone();
     let pred = batch.observed.past.clone();
     let zero = pred.zeros_like();
     let summed: f32 = masked_mse_scene_sum(pred.clone(), zero.clone(), am.clone()).into_scalar();
@@ -351,8 +351,8 @@ fn stacked_head_loss_equals_the_two_mses() {
     let p = &m.predictor;
     let hc = head.forward(p.agent_features(&p.encode(o)));
     let hn = head.forward(p.agent_features(&p.encode(&noisy)));
-    let want: f32 = (masked_mse(hc.clone(), hc.zeros_like(), o.agent_mask.clone())
-        + masked_mse(hn, phi, o.agent_mask.clone()))
+    let want: f32 = (masked_mse(hc.clone(), hc.zeros_like(), o.past_mask.clone())
+        + masked_mse(hn, phi, o.past_mask.clone()))
     .into_scalar();
     assert!(
         (got - want).abs() < 1e-6 * want.abs().max(1.0),

@@ -154,3 +154,86 @@ fn trains_with_and_without_sswnp_and_resumes_exactly() {
     assert_eq!(resumed.best_valid_loss, full_report.best_valid_loss);
     assert_eq!(resumed.best_epoch, full_report.best_epoch);
 }
+
+/// A NaN in one training scene's ground truth makes `L_tp` of the clean view NaN in exactly the
+/// step that holds it: the run stops there with an error naming epoch, step and term, or, with
+/// `non_finite: Skip`, that step leaves the parameters alone and is counted.
+#[test]
+fn a_nan_step_stops_training_with_its_place_or_is_skipped_and_counted() {
+    use sswnp::train::{NonFiniteEvent, NonFinitePolicy, NonFiniteTerm, TrainError};
+    let mut train = (*data(64, 1)).clone();
+    // Batches of 16 without shuffling: scene 37 is in the third step of every epoch.
+    train[37].future[0][0] = f32::NAN;
+    let train = Arc::new(train);
+    let tmp = tempfile::tempdir().unwrap();
+    let device = Device::flex();
+    let go = |policy: NonFinitePolicy, sswnp: SswnpConfig, dir: &Path| {
+        let ad = device.clone().autodiff();
+        ad.seed(7);
+        let p = GruPredictorConfig::new()
+            .with_hidden(16)
+            .with_decoder_hidden(16)
+            .init(&ad);
+        let model = sswnp.init(p, 8, &ad).unwrap();
+        let cfg = TrainingConfig {
+            epochs: 2,
+            shuffle: false,
+            non_finite: policy,
+            ..config(2)
+        };
+        let opts = FitOptions {
+            dir: dir.to_path_buf(),
+            resume: false,
+            renderer: Some(Box::new(EpochLogRenderer::new(
+                Box::new(std::io::sink()),
+                "nan",
+            ))),
+        };
+        fit(model, train.clone(), data(16, 2), &cfg, opts, &device)
+    };
+    let err = go(
+        NonFinitePolicy::Stop,
+        SswnpConfig::new(0.05, 0.1),
+        &tmp.path().join("stop"),
+    )
+    .map(|(_, r)| r)
+    .unwrap_err();
+    let want = NonFiniteEvent {
+        epoch: 1,
+        step: 3,
+        term: NonFiniteTerm::CleanLoss,
+    };
+    assert!(
+        matches!(&err, TrainError::NonFinite(e) if *e == want),
+        "{err}"
+    );
+    let msg = err.to_string();
+    assert!(
+        msg.contains("L_tp (clean view)") && msg.contains("epoch 1, step 3"),
+        "{msg}"
+    );
+
+    let (model, report) = go(
+        NonFinitePolicy::Skip,
+        SswnpConfig::new(0.05, 0.1),
+        &tmp.path().join("skip"),
+    )
+    .unwrap();
+    assert_eq!(report.skipped_steps, 2, "one step per epoch holds the NaN");
+    assert_eq!(report.first_non_finite, Some(want));
+    // The skipped steps did not poison the parameters: the model still predicts finite values.
+    let r = evaluate::<GruPredictor, std::io::Sink>(
+        &model,
+        &data(16, 3),
+        &EvalOptions::default(),
+        &device,
+        None,
+    )
+    .unwrap();
+    assert!(r.overall.min_ade().is_finite());
+    let saved: FitReport = serde_json::from_str(
+        &std::fs::read_to_string(tmp.path().join("skip/report.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(saved.skipped_steps, 2);
+}

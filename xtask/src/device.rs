@@ -22,7 +22,9 @@ pub fn resolve(name: Option<&str>) -> Result<(String, Device)> {
         "wgpu" => Device::wgpu(Default::default()),
         #[cfg(feature = "cuda")]
         "cuda" => Device::cuda(0),
-        "ndarray" | "wgpu" | "cuda" => bail!("device `{name}` needs xtask built with `--features {name}`"),
+        "ndarray" | "wgpu" | "cuda" => {
+            bail!("device `{name}` needs xtask built with `--features {name}`")
+        }
         other => bail!("unknown device `{other}`; expected {DEVICE_HELP}"),
     };
     Ok((name, device))

@@ -1,15 +1,19 @@
-//! Experiment configs (`configs/*.ron`): model, data, SSWNP and training settings in one file.
+//! Experiment configs (`configs/**/*.ron`): model, data, SSWNP and training settings in one file.
 //!
-//! Unknown keys and bad values are errors that name the field; every section has defaults so a
-//! config only needs to say what differs.
+//! Unknown keys and bad values are errors that name the file, the line and the field. A config
+//! that leaves out `training` gets the model's original schedule; the resolved experiment (what
+//! actually ran) is written into the run directory as `config.ron`.
 
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use sswnp::SswnpConfig;
 use sswnp::noise::HeadActivation;
 use sswnp::train::TrainingConfig;
+
+pub use crate::datasource::DataSpec;
+pub use crate::registry::ModelSpec;
 
 /// One experiment.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -24,89 +28,77 @@ pub struct Experiment {
     /// SSWNP settings (`None`: train the plain baseline).
     #[serde(default)]
     pub sswnp: Option<SswnpSection>,
-    /// Optimisation settings.
+    /// Optimisation settings (`None`: the model's original schedule).
     #[serde(default)]
-    pub training: TrainingConfig,
+    pub training: Option<TrainingConfig>,
+    /// The test evaluation at the end of `train` (default: the model's own protocol).
+    #[serde(default)]
+    pub eval: EvalSection,
 }
 
-/// The models `xtask` knows.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub enum ModelSpec {
-    /// The reference GRU predictor.
-    Gru(GruSpec),
-}
-
-impl ModelSpec {
-    /// Name used in reports.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Self::Gru(_) => "gru",
-        }
-    }
-}
-
-/// Settings of the reference GRU predictor.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// Settings of the evaluation `train` runs on the test part (`None`: the model's default).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct GruSpec {
-    /// GRU hidden size.
-    pub hidden: usize,
-    /// Decoder hidden width.
-    pub decoder_hidden: usize,
+pub struct EvalSection {
+    /// Samples per agent.
+    pub k: Option<usize>,
+    /// Protocol name (e.g. Graph-TERN `aaai` or `iid`).
+    pub protocol: Option<String>,
+    /// Whole-test repeats averaged.
+    pub repeats: Option<usize>,
 }
 
-impl Default for GruSpec {
-    fn default() -> Self {
-        Self {
-            hidden: 64,
-            decoder_hidden: 128,
+impl Experiment {
+    /// The training settings that apply: the config's, else the model's original schedule.
+    pub fn training(&self) -> TrainingConfig {
+        self.training
+            .clone()
+            .unwrap_or_else(|| self.model.visit(Original))
+    }
+
+    /// The same experiment with `training` and the paper's ω/λ written out, so a run
+    /// directory's `config.ron` keeps meaning the same run when a default changes.
+    pub fn resolved(mut self) -> Result<Self> {
+        self.training = Some(self.training());
+        let (dataset, split) = (self.data.dataset(), self.data.split());
+        if let Some(s) = &mut self.sswnp {
+            let paper = crate::paper::omega_lambda(dataset, &split);
+            let missing = |field: &str| {
+                anyhow::anyhow!(
+                    "sswnp.{field}: not given, and the paper has no value for {dataset} {split}"
+                )
+            };
+            s.omega = Some(
+                s.omega
+                    .or(paper.map(|p| p.omega))
+                    .ok_or_else(|| missing("omega"))?,
+            );
+            s.lambda = Some(
+                s.lambda
+                    .or(paper.map(|p| p.lambda))
+                    .ok_or_else(|| missing("lambda"))?,
+            );
+        }
+        Ok(self)
+    }
+
+    /// The core's SSWNP config (the plain baseline when the section is absent).
+    pub fn sswnp_config(&self) -> Result<SswnpConfig> {
+        match &self.sswnp {
+            None => Ok(SswnpConfig::baseline()),
+            Some(_) => {
+                let r = self.clone().resolved()?;
+                Ok(r.sswnp.as_ref().expect("kept").to_config())
+            }
         }
     }
 }
 
-/// Where the scenes come from.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub enum DataSpec {
-    /// Scenes generated in code (no files needed).
-    Synthetic(SyntheticSpec),
-}
-
-impl DataSpec {
-    /// Dataset name used in reports.
-    pub fn dataset(&self) -> &'static str {
-        match self {
-            Self::Synthetic(_) => "synthetic",
-        }
-    }
-}
-
-/// Synthetic data sizes.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SyntheticSpec {
-    /// Training scenes.
-    pub train: usize,
-    /// Validation scenes.
-    pub valid: usize,
-    /// Test scenes.
-    pub test: usize,
-    /// Most agents per scene.
-    pub max_agents: usize,
-    /// Generator seed (train, valid and test use seed, seed+1, seed+2).
-    pub seed: u64,
-}
-
-impl Default for SyntheticSpec {
-    fn default() -> Self {
-        Self {
-            train: 512,
-            valid: 128,
-            test: 128,
-            max_agents: 4,
-            seed: 1,
-        }
+struct Original;
+impl crate::registry::ModelVisitor for Original {
+    type Output = TrainingConfig;
+    fn visit<M: crate::registry::Model>(self, spec: &M::Spec) -> TrainingConfig {
+        M::original_training(spec)
     }
 }
 
@@ -114,10 +106,10 @@ impl Default for SyntheticSpec {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SswnpSection {
-    /// ω.
-    pub omega: f64,
-    /// λ.
-    pub lambda: f64,
+    /// ω (`None`: the paper's value for the data and split).
+    pub omega: Option<f64>,
+    /// λ (`None`: the paper's value for the data and split).
+    pub lambda: Option<f64>,
     /// Spatial consistency.
     pub consistency: bool,
     /// Noise prediction.
@@ -131,8 +123,8 @@ pub struct SswnpSection {
 impl Default for SswnpSection {
     fn default() -> Self {
         Self {
-            omega: 0.1,
-            lambda: 0.1,
+            omega: None,
+            lambda: None,
             consistency: true,
             noise_prediction: true,
             head_hidden: vec![128, 64],
@@ -142,9 +134,9 @@ impl Default for SswnpSection {
 }
 
 impl SswnpSection {
-    /// The core's config.
-    pub fn to_config(&self) -> SswnpConfig {
-        SswnpConfig::new(self.omega, self.lambda)
+    /// The core's config; ω/λ must have been resolved ([`Experiment::resolved`]).
+    fn to_config(&self) -> SswnpConfig {
+        SswnpConfig::new(self.omega.unwrap_or(0.0), self.lambda.unwrap_or(0.0))
             .with_consistency(self.consistency)
             .with_noise_prediction(self.noise_prediction)
             .with_head_hidden(self.head_hidden.clone())
@@ -154,14 +146,28 @@ impl SswnpSection {
 
 /// Parses an experiment; errors name the file, the position and the field.
 pub fn parse(text: &str, origin: &str) -> Result<Experiment> {
-    let exp: Experiment = ron::from_str(text).map_err(|e| anyhow::anyhow!("{origin}:{e}"))?;
-    exp.training
+    // `Some(..)` may be left out around an optional section: `sswnp: (omega: 0.1)`.
+    let opts =
+        ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+    let exp: Experiment = opts
+        .from_str(text)
+        .map_err(|e| anyhow::anyhow!("{origin}:{e}"))?;
+    if let Some(t) = &exp.training {
+        t.validate()
+            .with_context(|| format!("{origin}: invalid value"))?;
+    }
+    exp.sswnp_config()
+        .with_context(|| format!("{origin}: invalid value"))?
         .validate()
         .with_context(|| format!("{origin}: invalid value"))?;
-    if let Some(s) = &exp.sswnp {
-        s.to_config()
-            .validate()
-            .with_context(|| format!("{origin}: invalid value"))?;
+    exp.data
+        .validate()
+        .with_context(|| format!("{origin}: invalid value"))?;
+    if exp.name.is_empty() || exp.name.contains(['/', '\\']) {
+        bail!(
+            "{origin}: name: must be a non-empty file name, got {:?}",
+            exp.name
+        );
     }
     Ok(exp)
 }
@@ -188,41 +194,106 @@ mod tests {
     #[test]
     fn defaults_fill_missing_sections_and_round_trip() {
         let e = parse(MIN, "x.ron").unwrap();
-        assert_eq!(e.training, TrainingConfig::default());
+        assert!(e.training.is_none());
+        assert_eq!(e.training(), TrainingConfig::default());
         assert!(e.sswnp.is_none());
         assert_eq!(parse(&to_ron(&e), "y.ron").unwrap(), e);
+        let r = e.clone().resolved().unwrap();
+        assert_eq!(parse(&to_ron(&r), "z.ron").unwrap(), r);
     }
 
     #[test]
-    fn unknown_keys_name_the_field() {
+    fn a_missing_training_section_is_the_models_original_schedule() {
+        let e = parse(
+            r#"(name: "t", model: Ssagcn(()), data: EthUcy((split: "zara1")))"#,
+            "x.ron",
+        )
+        .unwrap();
+        let t = e.training();
+        // SSAGCN's train.sh: SGD at 0.01, batches of 64, 500 epochs.
+        assert_eq!((t.lr, t.batch_size, t.epochs), (0.01, 64, 500));
+    }
+
+    #[test]
+    fn a_missing_omega_is_the_papers_for_the_split() {
+        let e = parse(
+            r#"(name: "t", model: Ssagcn(()), data: EthUcy((split: "hotel")), sswnp: (lambda: 0.5))"#,
+            "x.ron",
+        )
+        .unwrap()
+        .resolved()
+        .unwrap();
+        let s = e.sswnp.unwrap();
+        assert_eq!((s.omega, s.lambda), (Some(0.001), Some(0.5)));
         let err = parse(
-            r#"(name: "t", model: Gru((hiden: 3)), data: Synthetic(()))"#,
+            r#"(name: "t", model: Gru(()), data: Synthetic(()), sswnp: ())"#,
+            "x.ron",
+        )
+        .unwrap_err();
+        assert!(format!("{err:#}").contains("sswnp.omega"), "{err:#}");
+    }
+
+    #[test]
+    fn unknown_keys_name_the_file_line_and_field() {
+        let err = parse(
+            "(\n  name: \"t\",\n  model: Gru((hiden: 3)),\n  data: Synthetic(()),\n)",
             "c.ron",
         )
         .unwrap_err();
         let msg = format!("{err:#}");
-        assert!(msg.contains("c.ron") && msg.contains("hiden"), "{msg}");
+        assert!(msg.contains("c.ron:3") && msg.contains("hiden"), "{msg}");
         let err = parse(
-            r#"(name: "t", model: Gru(()), data: Synthetic(()), training: (epoch: 3))"#,
+            r#"(name: "t", model: Gru(()), data: Synthetic(()), training: Some((epoch: 3)))"#,
             "c.ron",
         )
         .unwrap_err();
         assert!(format!("{err:#}").contains("epoch"), "{err:#}");
+        let err = parse(
+            r#"(name: "t", model: Gru(()), data: EthUcy((split: "eth", windows: 3)))"#,
+            "c.ron",
+        )
+        .unwrap_err();
+        assert!(format!("{err:#}").contains("windows"), "{err:#}");
     }
 
     #[test]
     fn bad_values_name_the_field() {
         let err = parse(
-            r#"(name: "t", model: Gru(()), data: Synthetic(()), sswnp: Some((omega: -1.0)))"#,
+            r#"(name: "t", model: Gru(()), data: Synthetic(()), sswnp: Some((omega: -1.0, lambda: 0.1)))"#,
             "c.ron",
         )
         .unwrap_err();
         assert!(format!("{err:#}").contains("sswnp.omega"), "{err:#}");
         let err = parse(
-            r#"(name: "t", model: Gru(()), data: Synthetic(()), training: (lr: 0.0))"#,
+            r#"(name: "t", model: Gru(()), data: Synthetic(()), training: Some((lr: 0.0)))"#,
             "c.ron",
         )
         .unwrap_err();
         assert!(format!("{err:#}").contains("training.lr"), "{err:#}");
+        let err = parse(
+            r#"(name: "t", model: Gru(()), data: EthUcy((split: "mars")))"#,
+            "c.ron",
+        )
+        .unwrap_err();
+        assert!(format!("{err:#}").contains("data.split"), "{err:#}");
+    }
+
+    #[test]
+    fn every_config_in_the_repository_parses() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
+        let mut n = 0;
+        let mut stack = vec![root];
+        while let Some(dir) = stack.pop() {
+            for e in std::fs::read_dir(&dir).unwrap() {
+                let p = e.unwrap().path();
+                if p.is_dir() {
+                    stack.push(p);
+                } else if p.extension().is_some_and(|x| x == "ron") {
+                    load(&p).unwrap_or_else(|e| panic!("{e:#}"));
+                    n += 1;
+                }
+            }
+        }
+        assert!(n >= 5, "only {n} configs found");
     }
 }

@@ -1,18 +1,25 @@
-//! `cargo xtask`: the commands users run.
+//! `cargo xtask`: the commands users run. A thin layer over the model registry
+//! (`registry/`), the experiment configs (`experiment.rs`, `datasource.rs`) and the reproduce
+//! targets (`reproduce.rs`).
 
 mod bench;
+mod checkpoint;
 mod data;
+mod datasource;
 mod device;
 mod experiment;
+mod noise_env;
+mod paper;
 mod plot;
+mod registry;
+mod report;
 mod reproduce;
 mod run;
 
 use std::path::PathBuf;
 
-use anyhow::Result;
-use clap::{Parser, Subcommand, ValueEnum};
-use sswnp::eval::EvalOptions;
+use anyhow::{Result, bail};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use sswnp::metrics::MinReduction;
 
 #[derive(Parser)]
@@ -29,86 +36,53 @@ struct Cli {
 enum Format {
     /// A readable table.
     Table,
-    /// One JSON object.
+    /// One JSON object per evaluation (one line each).
     Json,
+}
+
+/// Flags every command that reads data or computes shares.
+#[derive(Args, Clone)]
+struct Common {
+    /// Data directory (downloaded into on first use when a data set is missing).
+    #[arg(long, env = "SSWNP_DATA_DIR", default_value = "data")]
+    data_dir: PathBuf,
+    /// Compute device (also read from BURN_DEVICE).
+    #[arg(long, help = device::DEVICE_HELP)]
+    device: Option<String>,
 }
 
 #[derive(Subcommand)]
 enum Command {
-    /// Train a model from an experiment config, then evaluate it on the test split.
+    /// Train a model from an experiment config, then evaluate it on the test part with the
+    /// model's own protocol.
     Train {
-        /// Experiment config (RON), e.g. configs/synthetic-gru-sswnp.ron.
+        /// Experiment config (RON), e.g. configs/eth/ssagcn-sswnp.ron.
         #[arg(long)]
         config: PathBuf,
-        /// Run directory (default: runs/<name from the config>).
+        /// Run directory (default: runs/<name from the config>[-<split>]).
         #[arg(long)]
         run_dir: Option<PathBuf>,
         /// Continue an interrupted run from its last complete epoch.
         #[arg(long)]
         resume: bool,
-        /// Override the config's number of epochs.
+        /// Override the number of epochs.
         #[arg(long)]
         epochs: Option<usize>,
-        /// Override the config's seed.
+        /// Override the seed.
         #[arg(long)]
         seed: Option<u64>,
-        /// Data directory.
-        #[arg(long, env = "SSWNP_DATA_DIR", default_value = "data")]
-        data_dir: PathBuf,
-        /// Compute device: flex (default) | ndarray | wgpu | cuda (also read from BURN_DEVICE).
+        /// ETH-UCY configs: the split (eth, hotel, univ, zara1, zara2).
         #[arg(long)]
-        device: Option<String>,
+        split: Option<String>,
+        /// Keep at most TRAIN,VALID,TEST windows, evenly spaced (e.g. 256,64,64).
+        #[arg(long, value_delimiter = ',', num_args = 3)]
+        max_windows: Option<Vec<usize>>,
+        #[command(flatten)]
+        common: Common,
     },
-    /// Evaluate a trained run, or an official checkpoint (best-of-K minADE/minFDE).
-    Eval {
-        /// Run directory written by `train`.
-        #[arg(long, required_unless_present = "checkpoint")]
-        run_dir: Option<PathBuf>,
-        /// With --run-dir: the part to evaluate (train, valid, test). With --checkpoint: the
-        /// ETH-UCY split (eth, hotel, univ, zara1, zara2), evaluated on its test part.
-        #[arg(long, default_value = "test")]
-        split: String,
-        /// Official weights (.pth or .safetensors) of --model, instead of a run directory.
-        #[arg(long, requires = "model")]
-        checkpoint: Option<PathBuf>,
-        /// Model of --checkpoint: graph-tern or ssagcn.
-        #[arg(long)]
-        model: Option<String>,
-        /// Evaluation protocol of --checkpoint: graph-tern aaai (default) | iid; ssagcn standard
-        /// (default) | literal.
-        #[arg(long)]
-        protocol: Option<String>,
-        /// Whole-test repeats averaged (graph-tern, as the original: 10).
-        #[arg(long, default_value_t = 10)]
-        repeats: usize,
-        /// Samples per agent.
-        #[arg(long, default_value_t = 20)]
-        k: usize,
-        /// How the minimum over samples is taken: per-agent | per-agent-best-ade | joint.
-        #[arg(long, default_value = "per-agent", value_parser = run::parse_reduction)]
-        min_reduction: MinReduction,
-        /// Extra horizons in steps, e.g. --horizons 3,5,8.
-        #[arg(long, value_delimiter = ',')]
-        horizons: Vec<usize>,
-        /// Sampling seed.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Output format.
-        #[arg(long, value_enum, default_value = "table")]
-        format: Format,
-        /// Write every agent-window's past, ground truth and K samples (JSON lines, see
-        /// sswnp::eval) to this file.
-        #[arg(long)]
-        save_predictions: Option<PathBuf>,
-        /// Data directory.
-        #[arg(long, env = "SSWNP_DATA_DIR", default_value = "data")]
-        data_dir: PathBuf,
-        /// Compute device: flex (default) | ndarray | wgpu | cuda (also read from BURN_DEVICE).
-        #[arg(long)]
-        device: Option<String>,
-    },
-    /// Benchmarks: train-step time of B and B+SSWNP per CPU backend (criterion), their ratio,
-    /// and peak memory.
+    /// Evaluate a trained run directory, or a model's official weights.
+    Eval(EvalCmd),
+    /// Benchmarks: train-step time of B and B+SSWNP (criterion), their ratio, peak memory.
     Bench {
         /// Only benchmarks whose id contains this text.
         #[arg(long)]
@@ -125,11 +99,9 @@ enum Command {
         #[arg(long)]
         variant: String,
     },
-    /// Reproduce a paper table: train B and B+SSWNP per split, evaluate, write results/.
-    Reproduce {
-        #[command(subcommand)]
-        bench: ReproduceCommand,
-    },
+    /// Reproduce a paper table: train B and B+SSWNP per split and seed, evaluate, write
+    /// results/<target>/<model>.{md,csv} beside the paper's numbers.
+    Reproduce(ReproduceCmd),
     /// Data sets: fetch, verify, statistics.
     Data {
         #[command(subcommand)]
@@ -142,42 +114,96 @@ enum Command {
     },
 }
 
-#[derive(Subcommand)]
-enum ReproduceCommand {
-    /// ETH-UCY (Graph-TERN = B1, SSAGCN = B2): writes results/eth/<model>.{md,csv}.
-    Eth {
-        /// Few windows and one epoch: a smoke test in minutes (not comparable with the paper).
-        #[arg(long)]
-        quick: bool,
-        /// Seeds per variant (0..N); N > 1 reports mean ± std.
-        #[arg(long, default_value_t = 1)]
-        seeds: usize,
-        /// Override the number of epochs (e.g. 32 for an early-stopped run).
-        #[arg(long)]
-        epochs: Option<usize>,
-        /// Models, comma-separated: graph-tern, ssagcn.
-        #[arg(long, value_delimiter = ',', default_value = "graph-tern,ssagcn")]
-        models: Vec<String>,
-        /// Splits, comma-separated: eth, hotel, univ, zara1, zara2.
-        #[arg(
-            long,
-            value_delimiter = ',',
-            default_value = "eth,hotel,univ,zara1,zara2"
-        )]
-        splits: Vec<String>,
-        /// Where the tables go.
-        #[arg(long, default_value = "results")]
-        out_dir: PathBuf,
-        /// Where the run directories (curves, checkpoints) go.
-        #[arg(long, default_value = "runs/reproduce/eth")]
-        runs_dir: PathBuf,
-        /// Data directory.
-        #[arg(long, env = "SSWNP_DATA_DIR", default_value = "data")]
-        data_dir: PathBuf,
-        /// Compute device: flex (default) | ndarray | wgpu | cuda (also read from BURN_DEVICE).
-        #[arg(long)]
-        device: Option<String>,
-    },
+#[derive(Args)]
+#[command(group(clap::ArgGroup::new("source").required(true).args(["run_dir", "checkpoint"])))]
+struct EvalCmd {
+    /// Mode 1: a run directory written by `train` or `reproduce` (its config.ron, best.bpk).
+    #[arg(long)]
+    run_dir: Option<PathBuf>,
+    /// Mode 2: official weights (.pth or .safetensors) of --model on --split.
+    #[arg(long, requires_all = ["model", "split"], conflicts_with = "run_dir")]
+    checkpoint: Option<PathBuf>,
+    /// With --checkpoint: the registered model the weights belong to.
+    #[arg(long, requires = "checkpoint")]
+    model: Option<String>,
+    /// With --checkpoint: the ETH-UCY split (eth, hotel, univ, zara1, zara2).
+    #[arg(long, requires = "checkpoint")]
+    split: Option<String>,
+    /// The part evaluated: train, valid or test.
+    #[arg(long, default_value = "test")]
+    part: String,
+    /// Protocol (default: the model's own; graph-tern aaai | iid, ssagcn standard | literal,
+    /// others iid).
+    #[arg(long)]
+    protocol: Option<String>,
+    /// Whole-test repeats averaged (protocols that average repeats: graph-tern, default 10).
+    #[arg(long)]
+    repeats: Option<usize>,
+    /// Samples per agent (default: the model's own, e.g. 20).
+    #[arg(long)]
+    k: Option<usize>,
+    /// iid protocol: how the minimum over samples is taken: per-agent | per-agent-best-ade |
+    /// joint (default per-agent).
+    #[arg(long, value_parser = run::parse_reduction)]
+    min_reduction: Option<MinReduction>,
+    /// iid protocol: extra horizons in steps, e.g. --horizons 3,5,8.
+    #[arg(long, value_delimiter = ',')]
+    horizons: Vec<usize>,
+    /// Noisy test environment: std of Gaussian noise (data units) added to the observed past,
+    /// seeded; several levels give one row each, e.g. --test-noise 0,0.1,0.2,0.5.
+    #[arg(long, value_delimiter = ',', default_value = "0")]
+    test_noise: Vec<f64>,
+    /// Sampling (and test-noise) seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output format.
+    #[arg(long, value_enum, default_value = "table")]
+    format: Format,
+    /// Also write every agent-window's past, ground truth and K i.i.d. samples of the model's
+    /// decoder (JSON lines, format in sswnp::eval) to this file.
+    #[arg(long)]
+    save_predictions: Option<PathBuf>,
+    #[command(flatten)]
+    common: Common,
+}
+
+#[derive(Args)]
+struct ReproduceCmd {
+    /// The table: eth (Graph-TERN, SSAGCN), eth-gru (the reference GRU), nba, trajnet.
+    target: String,
+    /// Capped windows and one epoch: a smoke test in minutes (not comparable with the paper;
+    /// its runs and tables go to their own `quick` folders).
+    #[arg(long)]
+    quick: bool,
+    /// Seeds 0..N per variant; N > 1 reports mean ± std and the paired difference.
+    #[arg(long, default_value_t = 1)]
+    seeds: u64,
+    /// Override the number of epochs of the original schedule.
+    #[arg(long)]
+    epochs: Option<usize>,
+    /// Early stopping after this many epochs without a lower validation loss (both variants).
+    #[arg(long)]
+    patience: Option<usize>,
+    /// Skip (and count) non-finite training steps instead of stopping the run.
+    #[arg(long)]
+    skip_non_finite: bool,
+    /// Evaluation repeats (protocols that average repeats).
+    #[arg(long)]
+    repeats: Option<usize>,
+    /// Models, comma-separated (default: all of the target's).
+    #[arg(long, value_delimiter = ',')]
+    models: Vec<String>,
+    /// Splits, comma-separated (default: all of the target's).
+    #[arg(long, value_delimiter = ',')]
+    splits: Vec<String>,
+    /// Where the tables go.
+    #[arg(long, default_value = "results")]
+    out_dir: PathBuf,
+    /// Where the run directories go.
+    #[arg(long, default_value = "runs/reproduce")]
+    runs_dir: PathBuf,
+    #[command(flatten)]
+    common: Common,
 }
 
 #[derive(Subcommand)]
@@ -207,125 +233,124 @@ fn main() -> Result<()> {
             resume,
             epochs,
             seed,
-            data_dir,
-            device,
+            split,
+            max_windows,
+            common,
         } => {
             let mut exp = experiment::load(&config)?;
+            let mut training = exp.training();
             if let Some(e) = epochs {
-                exp.training.epochs = e;
+                training.epochs = e;
             }
             if let Some(s) = seed {
-                exp.training.seed = s;
+                training.seed = s;
             }
-            let (_, device) = device::resolve(device.as_deref())?;
-            let run_dir = run_dir.unwrap_or_else(|| PathBuf::from("runs").join(&exp.name));
-            run::train(&exp, &data_dir, &run_dir, resume, &device)
-        }
-        Command::Eval {
-            run_dir,
-            split,
-            checkpoint,
-            model,
-            protocol,
-            repeats,
-            k,
-            min_reduction,
-            horizons,
-            seed,
-            format,
-            save_predictions,
-            data_dir,
-            device,
-        } => {
-            let (_, device) = device::resolve(device.as_deref())?;
-            let r = if let (Some(checkpoint), Some(model)) = (&checkpoint, &model) {
-                let (split, part) = split.split_once('/').unwrap_or((split.as_str(), "test"));
-                run::eval_checkpoint(
-                    run::CheckpointEval {
-                        model,
-                        checkpoint,
-                        split,
-                        part,
-                        protocol: protocol.as_deref(),
-                        k,
-                        repeats,
-                        seed,
-                        data_dir: &data_dir,
-                    },
-                    &device,
-                )?
-            } else {
-                let run_dir = run_dir.expect("clap requires --run-dir without --checkpoint");
-                let opts = EvalOptions {
-                    k,
-                    reduction: min_reduction,
-                    horizons,
-                    batch_size: 64,
-                    seed,
+            exp.training = Some(training);
+            if let Some(s) = &split {
+                exp.data.set_split(s)?;
+            }
+            if let Some(w) = max_windows {
+                exp.data.set_max_windows(Some(datasource::WindowCap {
+                    train: w[0],
+                    valid: w[1],
+                    test: w[2],
+                }));
+            }
+            let (_, device) = device::resolve(common.device.as_deref())?;
+            let run_dir = run_dir.unwrap_or_else(|| {
+                let name = match &split {
+                    Some(s) => format!("{}-{s}", exp.name),
+                    None => exp.name.clone(),
                 };
-                run::eval_run(
-                    run::EvalArgs {
-                        run_dir: &run_dir,
-                        data_dir: &data_dir,
-                        split: &split,
-                        opts,
-                        save_predictions,
-                    },
-                    &device,
-                )?
+                PathBuf::from("runs").join(name)
+            });
+            let label = exp.name.clone();
+            run::train(run::TrainArgs {
+                exp: &exp,
+                data_dir: &common.data_dir,
+                run_dir: &run_dir,
+                resume,
+                device: &device,
+                label,
+                lines: false,
+            })?;
+            Ok(())
+        }
+        Command::Eval(e) => {
+            let (_, device) = device::resolve(e.common.device.as_deref())?;
+            let source = match (e.run_dir, e.checkpoint) {
+                (Some(dir), None) => run::EvalSource::Run(dir),
+                (None, Some(checkpoint)) => run::EvalSource::Checkpoint {
+                    model: e.model.expect("clap requires --model"),
+                    checkpoint,
+                    split: e.split.expect("clap requires --split"),
+                },
+                _ => bail!("give exactly one of --run-dir and --checkpoint"),
             };
-            match format {
-                Format::Json => println!("{}", serde_json::to_string(&r)?),
-                Format::Table => println!("{}", r.table()),
+            if e.test_noise.iter().any(|w| !(w.is_finite() && *w >= 0.0)) {
+                bail!("--test-noise: levels must be finite and >= 0");
+            }
+            let args = run::EvalArgs {
+                source,
+                part: e.part,
+                req: registry::EvalRequest {
+                    k: e.k.unwrap_or(20),
+                    protocol: e.protocol,
+                    repeats: e.repeats,
+                    seed: e.seed,
+                    horizons: e.horizons,
+                    reduction: e.min_reduction,
+                },
+                test_noise: e.test_noise,
+                save_predictions: e.save_predictions,
+                data_dir: e.common.data_dir,
+            };
+            for r in run::eval(&args, &device)? {
+                match e.format {
+                    Format::Json => println!("{}", serde_json::to_string(&r)?),
+                    Format::Table => println!("{}", r.table()),
+                }
             }
             Ok(())
         }
         Command::Bench { filter, quick } => bench::run(filter.as_deref(), quick),
         Command::BenchMemory { backend, variant } => bench::memory_probe(&backend, &variant),
-        Command::Reproduce {
-            bench:
-                ReproduceCommand::Eth {
-                    quick,
-                    seeds,
-                    epochs,
-                    models,
-                    splits,
-                    out_dir,
-                    runs_dir,
-                    data_dir,
-                    device,
-                },
-        } => {
-            let (device_name, device) = device::resolve(device.as_deref())?;
-            let mut profile = if quick {
-                reproduce::Profile::quick()
-            } else {
-                reproduce::Profile::full()
+        Command::Reproduce(r) => {
+            let target = reproduce::target(&r.target)?;
+            let (device_name, device) = device::resolve(r.common.device.as_deref())?;
+            let pick = |given: Vec<String>, all: &[&str], what: &str| -> Result<Vec<String>> {
+                if given.is_empty() {
+                    return Ok(all.iter().map(|s| s.to_string()).collect());
+                }
+                for g in &given {
+                    if !all.contains(&g.as_str()) {
+                        bail!(
+                            "--{what}: `{g}` is not part of reproduce {}; expected one of {}",
+                            target.name,
+                            all.join(", ")
+                        );
+                    }
+                }
+                Ok(given)
             };
-            if epochs.is_some() {
-                profile.epochs = epochs;
+            if r.seeds == 0 {
+                bail!("--seeds must be at least 1");
             }
-            let splits = splits
-                .iter()
-                .map(|s| {
-                    sswnp_datasets::eth_ucy::EthSplit::from_name(s).ok_or_else(|| {
-                        anyhow::anyhow!(
-                            "unknown split `{s}`; expected eth, hotel, univ, zara1, zara2"
-                        )
-                    })
-                })
-                .collect::<Result<Vec<_>>>()?;
-            if seeds == 0 {
-                anyhow::bail!("--seeds must be at least 1");
-            }
-            reproduce::eth(reproduce::Args {
-                data_dir,
-                out_dir,
-                runs_dir,
-                models,
-                splits,
-                seeds,
-                profile,
+            reproduce::run(reproduce::Args {
+                target,
+                models: pick(r.models, target.models, "models")?,
+                splits: pick(r.splits, target.splits, "splits")?,
+                seeds: (0..r.seeds).collect(),
+                profile: reproduce::Profile {
+                    quick: r.quick,
+                    epochs: r.epochs,
+                    patience: r.patience,
+                    repeats: r.repeats,
+                    skip_non_finite: r.skip_non_finite,
+                },
+                data_dir: r.common.data_dir,
+                out_dir: r.out_dir,
+                runs_dir: r.runs_dir,
                 device,
                 device_name,
             })

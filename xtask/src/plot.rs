@@ -129,3 +129,115 @@ where
         .map_err(|e| anyhow::anyhow!("writing the plot: {e}"))?;
     Ok(())
 }
+
+/// One line of a [`lines`] chart.
+pub struct Series {
+    /// Legend text.
+    pub label: String,
+    /// Colour index (same index, same colour; e.g. one per variant).
+    pub color: usize,
+    /// Points `(x, y)`; non-finite values are left out.
+    pub points: Vec<(f64, f64)>,
+}
+
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+];
+
+/// A line chart with markers and a legend, as PNG or SVG (by the extension of `out`): the
+/// validation curves of several runs, robustness curves, sweep results.
+pub fn lines(out: &Path, title: &str, x_desc: &str, y_desc: &str, series: &[Series]) -> Result<()> {
+    register_font();
+    let size = (900u32, 560u32);
+    match out.extension().and_then(|e| e.to_str()) {
+        Some("svg") => draw_lines(
+            SVGBackend::new(out, size).into_drawing_area(),
+            title,
+            x_desc,
+            y_desc,
+            series,
+        ),
+        Some("png") => draw_lines(
+            BitMapBackend::new(out, size).into_drawing_area(),
+            title,
+            x_desc,
+            y_desc,
+            series,
+        ),
+        _ => bail!("{}: the output must end in .png or .svg", out.display()),
+    }
+}
+
+fn draw_lines<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    x_desc: &str,
+    y_desc: &str,
+    series: &[Series],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("{e}");
+    root.fill(&WHITE).map_err(e)?;
+    let finite = |p: &&(f64, f64)| p.0.is_finite() && p.1.is_finite();
+    let pts: Vec<(f64, f64)> = series
+        .iter()
+        .flat_map(|s| s.points.iter().filter(finite).copied())
+        .collect();
+    if pts.is_empty() {
+        bail!("{title}: nothing to plot (no finite points)");
+    }
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for (x, y) in &pts {
+        x0 = x0.min(*x);
+        x1 = x1.max(*x);
+        y0 = y0.min(*y);
+        y1 = y1.max(*y);
+    }
+    let xpad = ((x1 - x0) * 0.04).max(1e-3);
+    let ypad = ((y1 - y0) * 0.08).max(1e-6);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(14)
+        .x_label_area_size(40)
+        .y_label_area_size(64)
+        .build_cartesian_2d((x0 - xpad)..(x1 + xpad), (y0 - ypad)..(y1 + ypad))
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(e)?;
+    for s in series {
+        let color = PALETTE[s.color % PALETTE.len()];
+        let data: Vec<(f64, f64)> = s.points.iter().filter(finite).copied().collect();
+        chart
+            .draw_series(LineSeries::new(data.clone(), color.stroke_width(2)))
+            .map_err(e)?
+            .label(s.label.clone())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+            });
+        chart
+            .draw_series(data.into_iter().map(|p| Circle::new(p, 3, color.filled())))
+            .map_err(e)?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(e)?;
+    root.present()
+        .map_err(|x| anyhow::anyhow!("writing {title}: {x}"))?;
+    Ok(())
+}

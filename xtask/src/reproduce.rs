@@ -1,141 +1,376 @@
-//! `cargo xtask reproduce eth`: train B and B+SSWNP for every ETH-UCY split through the same
-//! code path and seeds, evaluate with each model's published protocol, and write the paper's
-//! table beside ours (`results/eth/<model>.md` and `.csv`).
+//! `cargo xtask reproduce <target>`: for every (model, split, variant, seed) generate an
+//! experiment config and train it through the same code path as `train --config`, then rebuild
+//! the paper's table beside ours from every finished run.
+//!
+//! Resumable: a run whose `summary.json` matches its config is skipped, an interrupted one
+//! resumes from its last complete epoch, so a long table can be produced over several sessions
+//! (`--splits`, `--seeds`) and is always rebuilt from all finished runs. Quick runs live in
+//! their own run and results folders and never overwrite a full table.
+//!
+//! Adding a target: one entry in [`TARGETS`].
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use burn::prelude::*;
-use sswnp::train::{EpochLogRenderer, FitOptions, TrainingConfig, fit};
-use sswnp::{Predictor, Scene, Sswnp, SswnpConfig};
-use sswnp_baselines::{graph_tern, ssagcn};
-use sswnp_datasets::DatasetId;
-use sswnp_datasets::eth_ucy::{EthSplit, EthUcyConfig, Part, load_part};
 
-/// The baselines of the ETH-UCY table.
-pub const ETH_MODELS: [&str; 2] = ["graph-tern", "ssagcn"];
+use crate::datasource::{DataSpec, EthUcySpec, NbaSpec, TrajnetSpec, WindowCap};
+use crate::experiment::{EvalSection, Experiment, SswnpSection};
+use crate::paper::{self, PaperRow};
+use crate::registry::ModelSpec;
+use crate::run::{TrainArgs, TrainSummary, read_summary};
 
-/// Paper numbers (minADE/minFDE, m) of the plain baselines, from their own papers as quoted in
-/// the specs (`shared/design/baselines/*.md`). The SSWNP paper's B+SSWNP rows are not available
-/// offline here, so the table leaves them empty rather than guess.
-fn paper_baseline(model: &str, split: EthSplit) -> Option<(f64, f64)> {
-    use EthSplit::*;
-    Some(match (model, split) {
-        // Graph-TERN (AAAI 2023), Table 1.
-        ("graph-tern", Eth) => (0.42, 0.58),
-        ("graph-tern", Hotel) => (0.14, 0.23),
-        ("graph-tern", Univ) => (0.26, 0.45),
-        ("graph-tern", Zara1) => (0.21, 0.37),
-        ("graph-tern", Zara2) => (0.17, 0.29),
-        // SSAGCN (as reported; the spec explains why they cannot be reproduced).
-        ("ssagcn", Eth) => (0.21, 0.38),
-        ("ssagcn", Hotel) => (0.11, 0.19),
-        ("ssagcn", Univ) => (0.14, 0.25),
-        ("ssagcn", Zara1) => (0.12, 0.22),
-        ("ssagcn", Zara2) => (0.09, 0.15),
-        _ => return None,
+/// One table of the paper that `reproduce` can rebuild.
+pub struct Target {
+    /// `reproduce <name>`.
+    pub name: &'static str,
+    /// Dataset name (as in `paper::omega_lambda`).
+    pub dataset: &'static str,
+    /// Splits, in table order.
+    pub splits: &'static [&'static str],
+    /// Registered models of the table.
+    pub models: &'static [&'static str],
+    /// The data section for one split.
+    pub data: fn(split: &str) -> DataSpec,
+    /// The paper's B and B+SSWNP for (model, split).
+    pub paper: fn(model: &str, split: &str) -> Option<PaperRow>,
+    /// Window cap of the quick profile.
+    pub quick_windows: WindowCap,
+}
+
+/// Every reproduce target.
+pub const TARGETS: &[Target] = &[
+    Target {
+        name: "eth",
+        dataset: "eth-ucy",
+        splits: &["eth", "hotel", "univ", "zara1", "zara2"],
+        models: &["graph-tern", "ssagcn"],
+        data: |split| {
+            DataSpec::EthUcy(EthUcySpec {
+                split: split.into(),
+                max_windows: None,
+            })
+        },
+        paper: paper::eth_ucy,
+        quick_windows: WindowCap {
+            train: 128,
+            valid: 32,
+            test: 32,
+        },
+    },
+    Target {
+        name: "eth-gru",
+        dataset: "eth-ucy",
+        splits: &["eth", "hotel", "univ", "zara1", "zara2"],
+        models: &["gru"],
+        data: |split| {
+            DataSpec::EthUcy(EthUcySpec {
+                split: split.into(),
+                max_windows: None,
+            })
+        },
+        paper: |_, _| None,
+        quick_windows: WindowCap {
+            train: 256,
+            valid: 64,
+            test: 64,
+        },
+    },
+    Target {
+        name: "nba",
+        dataset: "nba",
+        splits: &["nba"],
+        models: &[],
+        data: |_| DataSpec::Nba(NbaSpec::default()),
+        paper: |_, _| {
+            let (_, row) = paper::nba_main()[3];
+            Some(row)
+        },
+        quick_windows: WindowCap {
+            train: 256,
+            valid: 64,
+            test: 64,
+        },
+    },
+    Target {
+        name: "trajnet",
+        dataset: "trajnet",
+        splits: &["real"],
+        models: &[],
+        data: |group| {
+            DataSpec::Trajnet(TrajnetSpec {
+                group: group.into(),
+                ..Default::default()
+            })
+        },
+        paper: |_, _| Some(paper::trajnet()),
+        quick_windows: WindowCap {
+            train: 256,
+            valid: 64,
+            test: 64,
+        },
+    },
+];
+
+/// The target called `name`.
+pub fn target(name: &str) -> Result<&'static Target> {
+    TARGETS.iter().find(|t| t.name == name).with_context(|| {
+        format!(
+            "unknown reproduce target `{name}`; expected one of {}",
+            TARGETS
+                .iter()
+                .map(|t| t.name)
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
     })
 }
 
 /// How big a reproduction is.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Profile {
-    /// `quick` or `full`.
-    pub name: &'static str,
+    /// Few windows, one epoch, one evaluation repeat.
+    pub quick: bool,
     /// Epochs (None: the model's original schedule).
     pub epochs: Option<usize>,
-    /// Keep at most this many training / validation / test windows (evenly spaced).
-    pub max_windows: Option<(usize, usize, usize)>,
-    /// Graph-TERN: whole-test repeats averaged.
-    pub eval_repeats: usize,
+    /// Early stopping: stop when the validation loss has not improved for this many epochs
+    /// (None: the original's, i.e. train every epoch). Applied identically to B and B+SSWNP.
+    pub patience: Option<usize>,
+    /// Evaluation repeats (None: the model's own).
+    pub repeats: Option<usize>,
+    /// Skip non-finite steps instead of stopping (counted in every table).
+    pub skip_non_finite: bool,
 }
 
 impl Profile {
-    /// A first look that runs in minutes: few windows, one epoch, one repeat. Not comparable
-    /// with the paper.
-    pub fn quick() -> Self {
-        Self {
-            name: "quick",
-            epochs: Some(1),
-            max_windows: Some((128, 32, 32)),
-            eval_repeats: 1,
+    /// Folder name of this profile's runs: `full`, `quick`, `e32`, `e500-p20`, ...
+    pub fn tag(&self) -> String {
+        if self.quick {
+            return "quick".into();
         }
-    }
-    /// The original schedules and protocols.
-    pub fn full() -> Self {
-        Self {
-            name: "full",
-            epochs: None,
-            max_windows: None,
-            eval_repeats: 10,
+        let mut t = String::new();
+        if let Some(e) = self.epochs {
+            t += &format!("e{e}");
         }
+        if let Some(p) = self.patience {
+            if !t.is_empty() {
+                t.push('-');
+            }
+            t += &format!("p{p}");
+        }
+        if self.skip_non_finite {
+            if !t.is_empty() {
+                t.push('-');
+            }
+            t += "skipnan";
+        }
+        if t.is_empty() { "full".into() } else { t }
     }
 }
 
-/// Options of one `reproduce eth` run.
+/// Options of one `reproduce`.
 pub struct Args {
+    pub target: &'static Target,
+    pub models: Vec<String>,
+    pub splits: Vec<String>,
+    pub seeds: Vec<u64>,
+    pub profile: Profile,
     pub data_dir: PathBuf,
     pub out_dir: PathBuf,
     pub runs_dir: PathBuf,
-    pub models: Vec<String>,
-    pub splits: Vec<EthSplit>,
-    pub seeds: usize,
-    pub profile: Profile,
     pub device: Device,
     pub device_name: String,
 }
 
-fn thin(mut v: Vec<Scene>, max: Option<usize>) -> Vec<Scene> {
-    match max {
-        Some(m) if v.len() > m => {
-            // Evenly spaced, so every recording of the split stays represented.
-            let step = v.len() as f64 / m as f64;
-            (0..m)
-                .map(|i| std::mem::replace(&mut v[(i as f64 * step) as usize], dummy()))
-                .collect()
+/// The two variants of every table.
+const VARIANTS: [&str; 2] = ["B", "B+SSWNP"];
+
+/// The experiment of one (model, split, variant, seed), as `train --config` would read it.
+pub fn experiment(
+    t: &Target,
+    model: &str,
+    split: &str,
+    variant: &str,
+    seed: u64,
+    p: &Profile,
+) -> Result<Experiment> {
+    let spec = ModelSpec::by_name(model).with_context(|| {
+        format!(
+            "unknown model `{model}`; expected one of {}",
+            ModelSpec::names().join(", ")
+        )
+    })?;
+    let mut data = (t.data)(split);
+    if p.quick {
+        data.set_max_windows(Some(t.quick_windows));
+    }
+    let ol = paper::omega_lambda(t.dataset, split)
+        .with_context(|| format!("no paper ω/λ for {} {split}", t.dataset))?;
+    let sswnp = match variant {
+        "B" => None,
+        "B+SSWNP" => Some(SswnpSection {
+            omega: Some(ol.omega),
+            lambda: Some(ol.lambda),
+            ..Default::default()
+        }),
+        other => bail!("unknown variant {other}"),
+    };
+    let mut exp = Experiment {
+        name: format!("{}-{model}-{split}-{variant}-seed{seed}", t.name),
+        model: spec,
+        data,
+        sswnp,
+        training: None,
+        eval: EvalSection::default(),
+    };
+    let mut training = exp.training();
+    training.seed = seed;
+    if p.quick {
+        training.epochs = 1;
+        exp.eval.repeats = Some(1);
+    }
+    if let Some(e) = p.epochs {
+        training.epochs = e;
+    }
+    if p.patience.is_some() {
+        training.early_stopping_patience = p.patience;
+    }
+    if p.skip_non_finite {
+        training.non_finite = sswnp::train::NonFinitePolicy::Skip;
+    }
+    if p.repeats.is_some() {
+        exp.eval.repeats = p.repeats;
+    }
+    exp.training = Some(training);
+    Ok(exp)
+}
+
+fn run_dir(a: &Args, model: &str, split: &str, variant: &str, seed: u64) -> PathBuf {
+    a.runs_dir
+        .join(a.target.name)
+        .join(a.profile.tag())
+        .join(model)
+        .join(split)
+        .join(format!("{variant}-seed{seed}"))
+}
+
+/// What happened to one run this time.
+enum Outcome {
+    Skipped,
+    Trained,
+    Diverged,
+}
+
+fn run_one(a: &Args, exp: &Experiment, dir: &Path, label: &str) -> Result<Outcome> {
+    let resolved = exp.clone().resolved()?;
+    let same_config = crate::experiment::load(&dir.join("config.ron"))
+        .ok()
+        .is_some_and(|old| old == resolved);
+    if same_config && read_summary(dir).is_some() {
+        println!("[{label}] finished earlier: skipped ({})", dir.display());
+        return Ok(Outcome::Skipped);
+    }
+    let resume = same_config && sswnp::train::last_checkpoint(dir).is_some();
+    if resume {
+        println!("[{label}] resuming an interrupted run in {}", dir.display());
+    }
+    let r = crate::run::train(TrainArgs {
+        exp: &resolved,
+        data_dir: &a.data_dir,
+        run_dir: dir,
+        resume,
+        device: &a.device,
+        label: label.into(),
+        lines: true,
+    });
+    match r {
+        Ok(_) => {
+            if let Err(e) = crate::plot::curves(dir, None) {
+                eprintln!("[{label}] no curves plot: {e:#}");
+            }
+            Ok(Outcome::Trained)
         }
-        _ => v,
+        Err(e) if read_summary(dir).is_some_and(|s| s.diverged.is_some()) => {
+            eprintln!("[{label}] {e:#}");
+            Ok(Outcome::Diverged)
+        }
+        Err(e) => Err(e),
     }
 }
 
-fn dummy() -> Scene {
-    Scene::complete(
-        1,
-        1,
-        1.0,
-        vec![[0.0; 2]],
-        vec![[0.0; 2]],
-        Default::default(),
-    )
+/// Runs `reproduce`.
+pub fn run(a: Args) -> Result<()> {
+    if a.target.models.is_empty() {
+        bail!(
+            "reproduce {}: no model of this table is registered yet",
+            a.target.name
+        );
+    }
+    let started = Instant::now();
+    for model in &a.models {
+        for split in &a.splits {
+            for &seed in &a.seeds {
+                for variant in VARIANTS {
+                    let exp = experiment(a.target, model, split, variant, seed, &a.profile)?;
+                    let dir = run_dir(&a, model, split, variant, seed);
+                    let label = format!("{}/{model}/{split}/{variant}/seed{seed}", a.target.name);
+                    match run_one(&a, &exp, &dir, &label)? {
+                        Outcome::Skipped => {}
+                        Outcome::Trained | Outcome::Diverged => {
+                            // Tables after every run: an interrupted reproduction keeps all
+                            // that finished.
+                            write_tables(&a, model, started.elapsed().as_secs_f64())?;
+                        }
+                    }
+                }
+            }
+        }
+        write_tables(&a, model, started.elapsed().as_secs_f64())?;
+    }
+    Ok(())
 }
 
-struct SplitData {
-    train: Arc<Vec<Scene>>,
-    valid: Arc<Vec<Scene>>,
-    test: Vec<Scene>,
+/// One finished run as the table sees it.
+#[derive(Clone, Debug)]
+struct Finished {
+    seed: u64,
+    summary: TrainSummary,
 }
 
-fn load(data_dir: &Path, split: EthSplit, p: &Profile) -> Result<SplitData> {
-    let cfg = EthUcyConfig::default();
-    let part = |part| load_part(data_dir, split, part, &cfg).map(|l| l.scenes);
-    let m = p.max_windows;
-    Ok(SplitData {
-        train: Arc::new(thin(part(Part::Train)?, m.map(|m| m.0))),
-        valid: Arc::new(thin(part(Part::Val)?, m.map(|m| m.1))),
-        test: thin(part(Part::Test)?, m.map(|m| m.2)),
-    })
-}
-
-/// One measured cell: minADE/minFDE of one variant on one split, over seeds.
-#[derive(Clone, Debug, Default)]
-struct Cell {
-    ade: Vec<f64>,
-    fde: Vec<f64>,
-    wall_s: f64,
-    best_epochs: Vec<usize>,
+/// The finished runs of one (model, split, variant), over every seed found on disk.
+fn finished(a: &Args, model: &str, split: &str, variant: &str) -> Vec<Finished> {
+    let dir = a
+        .runs_dir
+        .join(a.target.name)
+        .join(a.profile.tag())
+        .join(model)
+        .join(split);
+    let prefix = format!("{variant}-seed");
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(seed) = name
+            .strip_prefix(&prefix)
+            .and_then(|s| s.parse::<u64>().ok())
+        else {
+            continue;
+        };
+        // A run counts only if it is the experiment this profile generates.
+        let Ok(want) = experiment(a.target, model, split, variant, seed, &a.profile) else {
+            continue;
+        };
+        let run = e.path();
+        let same = crate::experiment::load(&run.join("config.ron"))
+            .ok()
+            .is_some_and(|c| Some(c) == want.clone().resolved().ok());
+        if let (true, Some(summary)) = (same, read_summary(&run)) {
+            out.push(Finished { seed, summary });
+        }
+    }
+    out.sort_by_key(|f| f.seed);
+    out
 }
 
 fn mean_std(v: &[f64]) -> (f64, f64) {
@@ -146,6 +381,9 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
 }
 
 fn fmt_ms(v: &[f64]) -> String {
+    if v.is_empty() {
+        return "–".into();
+    }
     let (m, s) = mean_std(v);
     if v.len() > 1 {
         format!("{m:.3} ± {s:.3}")
@@ -154,196 +392,99 @@ fn fmt_ms(v: &[f64]) -> String {
     }
 }
 
-/// What differs between the two ETH-UCY baselines.
-trait EthModel {
-    type P: Predictor;
-    fn name(&self) -> &'static str;
-    fn build(&self, device: &Device) -> Self::P;
-    /// The original's training settings.
-    fn original_training(&self, seed: u64) -> TrainingConfig;
-    /// The original's settings with the profile's epochs.
-    fn training(&self, epochs: Option<usize>, seed: u64) -> TrainingConfig {
-        let mut c = self.original_training(seed);
-        if let Some(e) = epochs {
-            c.epochs = e;
+/// One table cell: the numbers of the runs that did not diverge, and the runs that did.
+#[derive(Default)]
+struct Cell {
+    ade: Vec<f64>,
+    fde: Vec<f64>,
+    seeds: Vec<u64>,
+    best_epochs: Vec<usize>,
+    last_epochs: Vec<usize>,
+    skipped_steps: usize,
+    diverged: Vec<String>,
+    epoch_s: Vec<f64>,
+    wall_s: f64,
+}
+
+impl Cell {
+    fn from(runs: &[Finished]) -> Self {
+        let mut c = Cell::default();
+        for f in runs {
+            c.wall_s += f.summary.wall_s;
+            if let Some(d) = &f.summary.diverged {
+                c.diverged.push(format!(
+                    "seed {}: {} non-finite at epoch {} step {}",
+                    f.seed, d.term, d.epoch, d.step
+                ));
+                continue;
+            }
+            let (Some(fit), Some(test)) = (&f.summary.fit, &f.summary.test) else {
+                continue;
+            };
+            c.ade.push(test.min_ade);
+            c.fde.push(test.min_fde);
+            c.seeds.push(f.seed);
+            c.best_epochs.push(fit.best_epoch);
+            c.last_epochs.push(fit.last_epoch);
+            c.skipped_steps += fit.skipped_steps;
+            if f.summary.epoch_s > 0.0 {
+                c.epoch_s.push(f.summary.epoch_s);
+            }
         }
         c
     }
-    fn protocol(&self) -> String;
-    fn reduction(&self) -> &'static str;
-    fn evaluate(
-        &self,
-        model: &Self::P,
-        test: &[Scene],
-        p: &Profile,
-        seed: u64,
-        device: &Device,
-    ) -> Result<(f64, f64)>;
-}
 
-struct GraphTernEth;
-impl EthModel for GraphTernEth {
-    type P = graph_tern::GraphTern;
-    fn name(&self) -> &'static str {
-        "graph-tern"
-    }
-    fn build(&self, device: &Device) -> Self::P {
-        graph_tern::GraphTernConfig::new().init(device)
-    }
-    fn original_training(&self, seed: u64) -> TrainingConfig {
-        // 128 windows per step with the window-summed loss = the original's 128 summed
-        // single-window gradients (see graph_tern::train).
-        graph_tern::GraphTernTrainingConfig::new().to_sswnp(seed)
-    }
-    fn protocol(&self) -> String {
-        "AAAI (top-4 pruning, 20 rounds, most diverse round)".into()
-    }
-    fn reduction(&self) -> &'static str {
-        "per-agent (independent minima)"
-    }
-    fn evaluate(
-        &self,
-        model: &Self::P,
-        test: &[Scene],
-        p: &Profile,
-        seed: u64,
-        device: &Device,
-    ) -> Result<(f64, f64)> {
-        let cfg = graph_tern::EvalConfig::new(graph_tern::Protocol::Aaai)
-            .with_repeats(p.eval_repeats)
-            .with_seed(seed);
-        let r = graph_tern::evaluate(model, test, &cfg, device)?;
-        Ok((r.min_ade, r.min_fde))
-    }
-}
-
-struct SsagcnEth;
-impl EthModel for SsagcnEth {
-    type P = ssagcn::Ssagcn;
-    fn name(&self) -> &'static str {
-        "ssagcn"
-    }
-    fn build(&self, device: &Device) -> Self::P {
-        let t = ssagcn::SsagcnTrainingConfig::reproduce();
-        ssagcn::SsagcnConfig::new()
-            .with_batch_quirk(t.model_batch_quirk())
-            .init(device)
-            .expect("the default SSAGCN config is valid")
-    }
-    fn original_training(&self, seed: u64) -> TrainingConfig {
-        ssagcn::SsagcnTrainingConfig::reproduce().core(seed)
-    }
-    fn protocol(&self) -> String {
-        ssagcn::EvalProtocol::Standard.label().into()
-    }
-    fn reduction(&self) -> &'static str {
-        "per-agent-best-ade (FDE of the best-ADE sample)"
-    }
-    fn evaluate(
-        &self,
-        model: &Self::P,
-        test: &[Scene],
-        _p: &Profile,
-        seed: u64,
-        device: &Device,
-    ) -> Result<(f64, f64)> {
-        device.seed(seed);
-        let r = ssagcn::evaluate(
-            model,
-            test,
-            ssagcn::EvalProtocol::Standard,
-            20,
-            64,
-            None,
-            device,
-        )?;
-        Ok((r.ade, r.fde))
-    }
-}
-
-fn train_variant<M: EthModel>(
-    m: &M,
-    split: EthSplit,
-    sswnp: SswnpConfig,
-    variant: &str,
-    seed: u64,
-    data: &SplitData,
-    a: &Args,
-) -> Result<(f64, f64, usize, f64)> {
-    let dir = a
-        .runs_dir
-        .join(m.name())
-        .join(split.name())
-        .join(format!("{variant}-seed{seed}"));
-    let ad = a.device.clone().autodiff();
-    ad.seed(seed);
-    let model: Sswnp<M::P> = sswnp.init(m.build(&ad), 8, &ad)?;
-    let label = format!("{}/{}/{variant}/seed{seed}", m.name(), split.name());
-    let opts = FitOptions {
-        dir: dir.clone(),
-        resume: false,
-        renderer: Some(Box::new(EpochLogRenderer::new(
-            Box::new(std::io::stdout()),
-            label.clone(),
-        ))),
-    };
-    let start = Instant::now();
-    let (best, report) = fit(
-        model,
-        data.train.clone(),
-        data.valid.clone(),
-        &m.training(a.profile.epochs, seed),
-        opts,
-        &a.device,
-    )
-    .with_context(|| format!("training {label}"))?;
-    let (ade, fde) = m.evaluate(&best.predictor, &data.test, &a.profile, seed, &a.device)?;
-    let wall = start.elapsed().as_secs_f64();
-    println!(
-        "[{label}] test minADE {ade:.4} minFDE {fde:.4} (best epoch {}, {wall:.0} s)",
-        report.best_epoch
-    );
-    Ok((ade, fde, report.best_epoch, wall))
-}
-
-fn run_model<M: EthModel>(m: &M, a: &Args) -> Result<()> {
-    let started = Instant::now();
-    let mut rows = Vec::new();
-    for &split in &a.splits {
-        let data = load(&a.data_dir, split, &a.profile)?;
-        let defaults = graph_tern::paper_sswnp_defaults(split.name())
-            .expect("every ETH-UCY split has paper ω/λ");
-        let mut b = Cell::default();
-        let mut s = Cell::default();
-        for seed in 0..a.seeds as u64 {
-            for (cell, variant, cfg) in [
-                (&mut b, "B", SswnpConfig::baseline()),
-                (
-                    &mut s,
-                    "B+SSWNP",
-                    SswnpConfig::new(defaults.omega, defaults.lambda),
-                ),
-            ] {
-                let (ade, fde, best, wall) = train_variant(m, split, cfg, variant, seed, &data, a)?;
-                cell.ade.push(ade);
-                cell.fde.push(fde);
-                cell.best_epochs.push(best);
-                cell.wall_s += wall;
-            }
+    /// `ADE / FDE`, marked when a run of the cell diverged or skipped steps.
+    fn text(&self) -> String {
+        let mut s = if self.ade.is_empty() {
+            "–".to_string()
+        } else {
+            format!("{} / {}", fmt_ms(&self.ade), fmt_ms(&self.fde))
+        };
+        if !self.diverged.is_empty() {
+            s += &format!(" **†{} diverged**", self.diverged.len());
         }
-        rows.push((split, defaults, b, s, data.train.len(), data.test.len()));
+        if self.skipped_steps > 0 {
+            s += &format!(" ‡{} steps skipped", self.skipped_steps);
+        }
+        s
     }
-    write_tables(m, a, &rows, started.elapsed().as_secs_f64())
 }
 
-type Row = (
-    EthSplit,
-    graph_tern::SswnpDefaults,
-    Cell,
-    Cell,
-    usize,
-    usize,
-);
+/// Per-seed differences `S − B` over the seeds both variants finished.
+fn paired(b: &Cell, s: &Cell) -> (Vec<f64>, Vec<f64>) {
+    let mut da = Vec::new();
+    let mut df = Vec::new();
+    for (i, seed) in s.seeds.iter().enumerate() {
+        if let Some(j) = b.seeds.iter().position(|x| x == seed) {
+            da.push(s.ade[i] - b.ade[j]);
+            df.push(s.fde[i] - b.fde[j]);
+        }
+    }
+    (da, df)
+}
+
+fn fmt_diff(v: &[f64]) -> String {
+    if v.is_empty() {
+        return "–".into();
+    }
+    let (m, sd) = mean_std(v);
+    if v.len() > 1 {
+        format!("{m:+.3} ± {sd:.3}")
+    } else {
+        format!("{m:+.3}")
+    }
+}
+
+fn pct(ours: &[f64], reference: &[f64]) -> String {
+    if ours.is_empty() || reference.is_empty() {
+        return "–".into();
+    }
+    format!(
+        "{:+.1}%",
+        paper::rel_pct(mean_std(ours).0, mean_std(reference).0)
+    )
+}
 
 fn commit() -> String {
     std::process::Command::new("git")
@@ -355,148 +496,256 @@ fn commit() -> String {
         .unwrap_or_else(|| "unknown".into())
 }
 
-fn rel(ours: f64, paper: Option<f64>) -> String {
-    paper
-        .map(|p| format!("{:+.1}%", 100.0 * (ours - p) / p))
-        .unwrap_or_else(|| "–".into())
-}
-
-fn write_tables<M: EthModel>(m: &M, a: &Args, rows: &[Row], wall: f64) -> Result<()> {
-    let out = a.out_dir.join("eth");
-    std::fs::create_dir_all(&out)?;
-    let epochs = m.training(a.profile.epochs, 0).epochs;
+fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
+    let t = a.target;
+    let out = if a.profile.quick {
+        a.out_dir.join(t.name).join("quick")
+    } else {
+        a.out_dir.join(t.name)
+    };
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let sample = experiment(t, model, t.splits[0], "B", 0, &a.profile)?;
+    let training = sample.training();
     let mut md = String::new();
-    writeln!(md, "# {} on ETH-UCY: baseline (B) vs B+SSWNP", m.name())?;
+    writeln!(md, "# {model} on {}: baseline (B) vs B+SSWNP", t.dataset)?;
     writeln!(md)?;
     writeln!(
         md,
         "- profile: **{}**{}",
-        a.profile.name,
-        if a.profile.name == "quick" {
-            " (few windows, 1 epoch: a smoke test, NOT comparable with the paper)"
+        a.profile.tag(),
+        if a.profile.quick {
+            " (capped windows, 1 epoch: a smoke test, NOT comparable with the paper)"
         } else {
             ""
         }
     )?;
     writeln!(
         md,
-        "- K = 20, protocol: {}, min reduction: {}",
-        m.protocol(),
-        m.reduction()
+        "- training: {} epochs max, early stopping: {}, non-finite steps: {:?}; the same for B and B+SSWNP",
+        training.epochs,
+        training
+            .early_stopping_patience
+            .map(|p| format!("after {p} epochs without a lower validation loss"))
+            .unwrap_or_else(|| "none (the original's schedule)".into()),
+        training.non_finite
     )?;
     writeln!(
         md,
-        "- epochs: {epochs}, seeds: 0..{} (mean ± std over seeds when > 1), device: {}",
-        a.seeds, a.device_name
+        "- evaluation: the model's own protocol (see `cargo xtask eval`), selection: lowest validation loss; device: {}",
+        a.device_name
     )?;
-    let splits: Vec<&str> = a.splits.iter().map(|s| s.name()).collect();
     writeln!(
         md,
-        "- commit: {}, wall time: {:.0} s, command: `cargo xtask reproduce eth{}{} --models {} --splits {} --seeds {}`",
+        "- written at commit {} by `cargo xtask reproduce {}{} --models {model}` (this invocation: {wall:.0} s); every run directory is under `{}`",
         commit(),
-        wall,
-        if a.profile.name == "quick" {
-            " --quick"
-        } else {
-            ""
-        },
-        a.profile
-            .epochs
-            .filter(|_| a.profile.name != "quick")
-            .map(|e| format!(" --epochs {e}"))
-            .unwrap_or_default(),
-        m.name(),
-        splits.join(","),
-        a.seeds
+        t.name,
+        profile_flags(&a.profile),
+        a.runs_dir
+            .join(t.name)
+            .join(a.profile.tag())
+            .join(model)
+            .display()
     )?;
     writeln!(
         md,
-        "- paper B: the baseline's own paper; paper B+SSWNP: not available offline (left blank, not guessed)"
+        "- paper: `shared/design/paper-tables.md` (the SSWNP paper); RD = relative difference of B+SSWNP against B (negative: SSWNP lower = better)"
+    )?;
+    writeln!(
+        md,
+        "- cells: mean ± std over seeds; paired S − B: per-seed differences, mean ± std; † a run diverged (its numbers are left out, see the list below); ‡ steps skipped on non-finite values"
     )?;
     writeln!(md)?;
     writeln!(
         md,
-        "| split | ω/λ | windows train/test | paper B ADE/FDE | paper B+SSWNP ADE/FDE | our B ADE/FDE | our B+SSWNP ADE/FDE | B vs paper (ADE/FDE) | SSWNP vs B (ADE/FDE) |"
+        "| split | ω/λ | seeds | paper B | paper B+SSWNP | paper RD ADE/FDE | our B | our B+SSWNP | our RD ADE/FDE | paired S − B ADE | paired S − B FDE | best epochs B / S | epochs run B / S | s/epoch B / S |"
     )?;
-    writeln!(md, "|---|---|---|---|---|---|---|---|---|")?;
+    writeln!(md, "|{}", "---|".repeat(14))?;
     let mut csv = String::from(
-        "model,split,omega,lambda,profile,epochs,seeds,paper_b_ade,paper_b_fde,paper_s_ade,paper_s_fde,b_ade,b_ade_std,b_fde,b_fde_std,s_ade,s_ade_std,s_fde,s_fde_std,rel_b_vs_paper_ade,rel_b_vs_paper_fde,rel_s_vs_b_ade,rel_s_vs_b_fde,train_windows,test_windows,wall_s\n",
+        "target,model,split,omega,lambda,profile,max_epochs,seeds_b,seeds_s,paper_b_ade,paper_b_fde,paper_s_ade,paper_s_fde,b_ade,b_ade_std,b_fde,b_fde_std,s_ade,s_ade_std,s_fde,s_fde_std,paired_ade,paired_ade_std,paired_fde,paired_fde_std,b_best_epochs,s_best_epochs,b_last_epochs,s_last_epochs,b_diverged,s_diverged,b_skipped_steps,s_skipped_steps,b_epoch_s,s_epoch_s\n",
     );
-    for (split, d, b, s, ntr, nte) in rows {
-        let p = paper_baseline(m.name(), *split);
-        let (ba, bas) = mean_std(&b.ade);
-        let (bf, bfs) = mean_std(&b.fde);
-        let (sa, sas) = mean_std(&s.ade);
-        let (sf, sfs) = mean_std(&s.fde);
-        writeln!(
-            md,
-            "| {} | {}/{} | {ntr}/{nte} | {} | – | {} / {} | {} / {} | {} / {} | {} / {} |",
-            split.name(),
-            d.omega,
-            d.lambda,
-            p.map(|(x, y)| format!("{x:.2} / {y:.2}"))
-                .unwrap_or_else(|| "–".into()),
-            fmt_ms(&b.ade),
-            fmt_ms(&b.fde),
-            fmt_ms(&s.ade),
-            fmt_ms(&s.fde),
-            rel(ba, p.map(|x| x.0)),
-            rel(bf, p.map(|x| x.1)),
-            rel(sa, Some(ba)),
-            rel(sf, Some(bf)),
-        )?;
-        let pr = |x: Option<f64>| x.map(|v| v.to_string()).unwrap_or_default();
-        let rr = |o: f64, q: Option<f64>| {
-            q.map(|q| format!("{:.2}", 100.0 * (o - q) / q))
-                .unwrap_or_default()
+    let mut notes = Vec::new();
+    for split in t.splits {
+        let b = Cell::from(&finished(a, model, split, "B"));
+        let s = Cell::from(&finished(a, model, split, "B+SSWNP"));
+        if b.seeds.is_empty()
+            && s.seeds.is_empty()
+            && b.diverged.is_empty()
+            && s.diverged.is_empty()
+        {
+            continue;
+        }
+        for d in b.diverged.iter().map(|d| format!("{split} B {d}")) {
+            notes.push(d);
+        }
+        for d in s.diverged.iter().map(|d| format!("{split} B+SSWNP {d}")) {
+            notes.push(d);
+        }
+        let ol = paper::omega_lambda(t.dataset, split);
+        let p = (t.paper)(model, split);
+        let (da, df) = paired(&b, &s);
+        let join = |v: &[usize]| {
+            v.iter()
+                .map(|x| x.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        let ep = |c: &Cell| {
+            if c.epoch_s.is_empty() {
+                "–".to_string()
+            } else {
+                format!("{:.1}", mean_std(&c.epoch_s).0)
+            }
         };
         writeln!(
-            csv,
-            "{},{},{},{},{},{epochs},{},{},{},,,{ba:.4},{bas:.4},{bf:.4},{bfs:.4},{sa:.4},{sas:.4},{sf:.4},{sfs:.4},{},{},{},{},{ntr},{nte},{:.1}",
-            m.name(),
-            split.name(),
-            d.omega,
-            d.lambda,
-            a.profile.name,
-            a.seeds,
-            pr(p.map(|x| x.0)),
-            pr(p.map(|x| x.1)),
-            rr(ba, p.map(|x| x.0)),
-            rr(bf, p.map(|x| x.1)),
-            rr(sa, Some(ba)),
-            rr(sf, Some(bf)),
-            b.wall_s + s.wall_s,
+            md,
+            "| {split} | {} | {} / {} | {} | {} | {} | {} | {} | {} / {} | {} | {} | {} / {} | {} / {} | {} / {} |",
+            ol.map(|o| format!("{}/{}", o.omega, o.lambda))
+                .unwrap_or_default(),
+            b.seeds.len(),
+            s.seeds.len(),
+            p.map(|p| format!("{} / {}", p.baseline.ade, p.baseline.fde))
+                .unwrap_or("–".into()),
+            p.map(|p| format!("{} / {}", p.sswnp.ade, p.sswnp.fde))
+                .unwrap_or("–".into()),
+            p.map(|p| format!(
+                "{:+.1}% / {:+.1}%",
+                paper::rel_pct(p.sswnp.ade, p.baseline.ade),
+                paper::rel_pct(p.sswnp.fde, p.baseline.fde)
+            ))
+            .unwrap_or("–".into()),
+            b.text(),
+            s.text(),
+            pct(&s.ade, &b.ade),
+            pct(&s.fde, &b.fde),
+            fmt_diff(&da),
+            fmt_diff(&df),
+            join(&b.best_epochs),
+            join(&s.best_epochs),
+            join(&b.last_epochs),
+            join(&s.last_epochs),
+            ep(&b),
+            ep(&s),
         )?;
+        let o = |x: Option<f64>| x.map(|v| v.to_string()).unwrap_or_default();
+        let ms = |v: &[f64]| {
+            if v.is_empty() {
+                (String::new(), String::new())
+            } else {
+                let (m, s) = mean_std(v);
+                (format!("{m:.4}"), format!("{s:.4}"))
+            }
+        };
+        let (ba, bas) = ms(&b.ade);
+        let (bf, bfs) = ms(&b.fde);
+        let (sa, sas) = ms(&s.ade);
+        let (sf, sfs) = ms(&s.fde);
+        let (pa, pas) = ms(&da);
+        let (pf, pfs) = ms(&df);
+        writeln!(
+            csv,
+            "{},{model},{split},{},{},{},{},{},{},{},{},{},{},{ba},{bas},{bf},{bfs},{sa},{sas},{sf},{sfs},{pa},{pas},{pf},{pfs},{},{},{},{},{},{},{},{},{},{}",
+            t.name,
+            o(ol.map(|o| o.omega)),
+            o(ol.map(|o| o.lambda)),
+            a.profile.tag(),
+            training.epochs,
+            b.seeds.len(),
+            s.seeds.len(),
+            o(p.map(|p| p.baseline.ade)),
+            o(p.map(|p| p.baseline.fde)),
+            o(p.map(|p| p.sswnp.ade)),
+            o(p.map(|p| p.sswnp.fde)),
+            join(&b.best_epochs).replace(',', ";"),
+            join(&s.best_epochs).replace(',', ";"),
+            join(&b.last_epochs).replace(',', ";"),
+            join(&s.last_epochs).replace(',', ";"),
+            b.diverged.len(),
+            s.diverged.len(),
+            b.skipped_steps,
+            s.skipped_steps,
+            ms(&b.epoch_s).0,
+            ms(&s.epoch_s).0,
+        )?;
+        if let Err(e) = plot_valid_curves(a, model, split, &out) {
+            eprintln!(
+                "[{}/{model}/{split}] no validation-curve plot: {e:#}",
+                t.name
+            );
+        }
     }
-    let md_path = out.join(format!("{}.md", m.name()));
-    let csv_path = out.join(format!("{}.csv", m.name()));
-    // Write beside and rename, so a crash never truncates an earlier complete table.
+    if !notes.is_empty() {
+        writeln!(md)?;
+        writeln!(md, "Diverged runs (stopped on the first non-finite value):")?;
+        for n in notes {
+            writeln!(md, "- {n}")?;
+        }
+    }
+    let md_path = out.join(format!("{model}.md"));
+    let csv_path = out.join(format!("{model}.csv"));
+    // Beside and renamed, so a crash never truncates an earlier complete table.
     for (path, text) in [(&md_path, &md), (&csv_path, &csv)] {
         let tmp = path.with_extension("partial");
-        std::fs::write(&tmp, text)?;
-        std::fs::rename(&tmp, path)?;
+        std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
+        std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
     }
     println!("{md}");
     println!("wrote {} and {}", md_path.display(), csv_path.display());
     Ok(())
 }
 
-/// Runs `reproduce eth`.
-pub fn eth(a: Args) -> Result<()> {
-    let ens = sswnp_datasets::ensure_dataset(&a.data_dir, DatasetId::EthUcy)
-        .with_context(|| format!("ETH-UCY in {}", a.data_dir.display()))?;
-    if ens.fetched {
-        eprintln!("fetched ETH-UCY into {}", ens.dir.display());
+fn profile_flags(p: &Profile) -> String {
+    let mut s = String::new();
+    if p.quick {
+        s += " --quick";
     }
-    for name in &a.models {
-        match name.as_str() {
-            "graph-tern" => run_model(&GraphTernEth, &a)?,
-            "ssagcn" => run_model(&SsagcnEth, &a)?,
-            other => bail!(
-                "unknown model `{other}` for reproduce eth; expected one of {}",
-                ETH_MODELS.join(", ")
-            ),
+    if let Some(e) = p.epochs {
+        s += &format!(" --epochs {e}");
+    }
+    if let Some(pt) = p.patience {
+        s += &format!(" --patience {pt}");
+    }
+    if p.skip_non_finite {
+        s += " --skip-non-finite";
+    }
+    if let Some(r) = p.repeats {
+        s += &format!(" --repeats {r}");
+    }
+    s
+}
+
+/// The validation loss of both variants, every seed, on one split.
+fn plot_valid_curves(a: &Args, model: &str, split: &str, out: &Path) -> Result<()> {
+    let mut series = Vec::new();
+    for (i, variant) in VARIANTS.iter().enumerate() {
+        let dir = a
+            .runs_dir
+            .join(a.target.name)
+            .join(a.profile.tag())
+            .join(model)
+            .join(split);
+        for f in finished(a, model, split, variant) {
+            let run = dir.join(format!("{variant}-seed{}", f.seed));
+            let curves = sswnp::train::read_curves(&run);
+            if let Some(c) = curves
+                .iter()
+                .find(|c| c.split == "valid" && c.metric == "Loss")
+            {
+                series.push(crate::plot::Series {
+                    label: format!("{variant} seed {}", f.seed),
+                    color: i,
+                    points: c.points.iter().map(|p| (p.epoch as f64, p.value)).collect(),
+                });
+            }
         }
     }
-    Ok(())
+    if series.is_empty() {
+        return Ok(());
+    }
+    crate::plot::lines(
+        &out.join(format!("{model}-{split}-valid.png")),
+        &format!("{model} on {split}: validation loss (B blue, B+SSWNP red)"),
+        "epoch",
+        "validation L_tp",
+        &series,
+    )
 }

@@ -1,163 +1,70 @@
-//! `train` and `eval`: everything between a config file and a run directory.
+//! `train` and `eval`: everything between a config file and a run directory, for any model of
+//! the registry.
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use burn::prelude::*;
-use serde::Serialize;
-use sswnp::eval::{EvalOptions, EvalReport, PredictionWriter, evaluate};
-use sswnp::metrics::MinReduction;
-use sswnp::train::{EpochLogRenderer, FitOptions, FitReport, fit};
-use sswnp::{Predictor, Scene, Sswnp, SswnpConfig};
-use sswnp_baselines::reference::GruPredictorConfig;
-use sswnp_datasets::synthetic::{SyntheticConfig, generate};
+use serde::{Deserialize, Serialize};
+use sswnp::eval::{EvalOptions, PredictionWriter, evaluate};
+use sswnp::train::{EpochLogRenderer, FitOptions, FitReport, NonFiniteEvent, TrainError, fit};
+use sswnp::{Scene, Sswnp};
 
-use crate::experiment::{DataSpec, Experiment, ModelSpec};
+use crate::datasource::{self, Splits};
+use crate::experiment::Experiment;
+use crate::registry::{DataShape, EvalRequest, Model, ModelSpec, ModelVisitor};
+use crate::report::EvalJson;
 
-/// Train / validation / test scenes of an experiment.
-pub struct Splits {
-    pub train: Vec<Scene>,
-    pub valid: Vec<Scene>,
-    pub test: Vec<Scene>,
-    pub t_obs: usize,
+/// What `train` leaves in `summary.json`; `reproduce` builds its tables from these.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct TrainSummary {
+    /// The fit (absent when the run diverged).
+    pub fit: Option<FitReport>,
+    /// Where the run diverged, when it stopped on a non-finite value.
+    #[serde(default)]
+    pub diverged: Option<NonFiniteEvent>,
+    /// The test evaluation with the model's own protocol (absent when the run diverged).
+    pub test: Option<EvalJson>,
+    /// Wall time of training and evaluation in this process (s).
+    pub wall_s: f64,
+    /// Mean wall time of one epoch in this process (s).
+    #[serde(default)]
+    pub epoch_s: f64,
 }
 
-/// Loads (or generates) the experiment's data.
-pub fn load_data(spec: &DataSpec, _data_dir: &Path) -> Result<Splits> {
-    match spec {
-        DataSpec::Synthetic(s) => {
-            let g = |n, seed| {
-                generate(&SyntheticConfig {
-                    scenes: n,
-                    max_agents: s.max_agents,
-                    seed,
-                    ..Default::default()
-                })
-            };
-            Ok(Splits {
-                train: g(s.train, s.seed),
-                valid: g(s.valid, s.seed + 1),
-                test: g(s.test, s.seed + 2),
-                t_obs: 8,
-            })
-        }
-    }
+/// Options of one `train`.
+pub struct TrainArgs<'a> {
+    pub exp: &'a Experiment,
+    pub data_dir: &'a Path,
+    pub run_dir: &'a Path,
+    pub resume: bool,
+    pub device: &'a Device,
+    /// Label of the per-epoch lines (off a terminal).
+    pub label: String,
+    /// Force one line per epoch even on a terminal (reproduce runs many trainings).
+    pub lines: bool,
 }
 
-/// What `train` leaves besides burn-train's files.
-#[derive(Serialize)]
-struct TrainSummary<'a> {
-    fit: &'a FitReport,
-    test: &'a EvalJson,
+/// Reads `summary.json` of a run directory, if the run has finished.
+pub fn read_summary(run_dir: &Path) -> Option<TrainSummary> {
+    let text = std::fs::read_to_string(run_dir.join("summary.json")).ok()?;
+    serde_json::from_str(&text).ok()
 }
 
-/// The JSON object `eval --format json` prints (scripts depend on these keys).
-#[derive(Clone, Debug, Serialize)]
-pub struct EvalJson {
-    pub model: String,
-    pub dataset: String,
-    pub split: String,
-    pub protocol: String,
-    pub k: usize,
-    pub min_reduction: String,
-    pub min_ade: f64,
-    pub min_fde: f64,
-    pub windows: usize,
-    pub agents: usize,
-    pub seed: u64,
-    pub horizons: Vec<HorizonJson>,
-}
-
-/// One extra horizon of an evaluation.
-#[derive(Clone, Debug, Serialize)]
-pub struct HorizonJson {
-    pub steps: usize,
-    pub min_ade: f64,
-    pub min_fde: f64,
-}
-
-impl EvalJson {
-    fn from_report(
-        r: &EvalReport,
-        model: &str,
-        dataset: &str,
-        split: &str,
-        protocol: &str,
-        o: &EvalOptions,
-    ) -> Self {
-        Self {
-            model: model.into(),
-            dataset: dataset.into(),
-            split: split.into(),
-            protocol: protocol.into(),
-            k: o.k,
-            min_reduction: o.reduction.to_string(),
-            min_ade: r.overall.min_ade(),
-            min_fde: r.overall.min_fde(),
-            windows: r.windows,
-            agents: r.overall.agents,
-            seed: o.seed,
-            horizons: r
-                .horizons
-                .iter()
-                .map(|(h, s)| HorizonJson {
-                    steps: *h,
-                    min_ade: s.min_ade(),
-                    min_fde: s.min_fde(),
-                })
-                .collect(),
-        }
-    }
-
-    /// A readable table.
-    pub fn table(&self) -> String {
-        let mut s = format!(
-            "model {}  dataset {}  split {}  protocol {}  K {}  min {}  seed {}\n",
-            self.model,
-            self.dataset,
-            self.split,
-            self.protocol,
-            self.k,
-            self.min_reduction,
-            self.seed
-        );
-        s += &format!(
-            "{:<10} {:>10} {:>10} {:>8} {:>8}\n",
-            "horizon", "minADE", "minFDE", "windows", "agents"
-        );
-        for h in &self.horizons {
-            s += &format!(
-                "{:<10} {:>10.4} {:>10.4}\n",
-                format!("{} steps", h.steps),
-                h.min_ade,
-                h.min_fde
-            );
-        }
-        s += &format!(
-            "{:<10} {:>10.4} {:>10.4} {:>8} {:>8}",
-            "full", self.min_ade, self.min_fde, self.windows, self.agents
-        );
-        s
-    }
-}
-
-/// `train`.
-pub fn train(
-    exp: &Experiment,
-    data_dir: &Path,
-    run_dir: &Path,
-    resume: bool,
-    device: &Device,
-) -> Result<()> {
-    std::fs::create_dir_all(run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
-    let ron_path = run_dir.join("config.ron");
-    let resolved = crate::experiment::to_ron(exp);
-    if resume && ron_path.exists() {
-        let old = std::fs::read_to_string(&ron_path)?;
-        let old = crate::experiment::parse(&old, &ron_path.display().to_string())?;
-        if &old != exp {
+/// `train`: writes the resolved config, trains, evaluates on the test part with the model's
+/// own protocol and writes `summary.json`. A run that diverges (non-finite loss with the
+/// default policy) writes a summary saying where and returns the error.
+pub fn train(a: TrainArgs<'_>) -> Result<TrainSummary> {
+    let exp = a.exp.clone().resolved()?;
+    std::fs::create_dir_all(a.run_dir)
+        .with_context(|| format!("creating {}", a.run_dir.display()))?;
+    let ron_path = a.run_dir.join("config.ron");
+    if a.resume && ron_path.exists() {
+        let old = crate::experiment::load(&ron_path)?;
+        if old != exp {
             bail!(
                 "{}: --resume with a different config than the run was started with; \
                  use another --run-dir or the same config",
@@ -165,265 +72,322 @@ pub fn train(
             );
         }
     }
-    std::fs::write(&ron_path, &resolved)?;
-    std::fs::write(
-        run_dir.join("config.json"),
-        serde_json::to_string_pretty(exp)?,
+    // A stale summary must not describe this run if it is interrupted.
+    let _ = std::fs::remove_file(a.run_dir.join("summary.json"));
+    write_atomic(&ron_path, &crate::experiment::to_ron(&exp))?;
+    write_atomic(
+        &a.run_dir.join("config.json"),
+        &serde_json::to_string_pretty(&exp)?,
     )?;
-    let data = load_data(&exp.data, data_dir)?;
+    let data = datasource::load(&exp.data, a.data_dir)?;
     tracing::info!(
         train = data.train.len(),
         valid = data.valid.len(),
         test = data.test.len(),
         "scenes"
     );
-    match &exp.model {
-        ModelSpec::Gru(g) => {
-            device.seed(exp.training.seed);
-            let p = GruPredictorConfig::new()
-                .with_hidden(g.hidden)
-                .with_decoder_hidden(g.decoder_hidden)
-                .init(&device.clone().autodiff());
-            train_model(p, exp, data, run_dir, resume, device)
-        }
-    }
+    exp.model.visit(TrainVisit {
+        exp: &exp,
+        data,
+        a: &a,
+    })
 }
 
-fn sswnp_config(exp: &Experiment) -> SswnpConfig {
-    exp.sswnp
-        .as_ref()
-        .map(|s| s.to_config())
-        .unwrap_or_else(SswnpConfig::baseline)
-}
-
-fn train_model<P: Predictor>(
-    p: P,
-    exp: &Experiment,
-    data: Splits,
-    run_dir: &Path,
-    resume: bool,
-    device: &Device,
-) -> Result<()> {
-    let model = sswnp_config(exp).init(p, data.t_obs, &device.clone().autodiff())?;
-    let renderer: Option<Box<dyn burn::train::renderer::MetricsRenderer>> =
-        if std::io::stdout().is_terminal() {
-            None
-        } else {
-            Some(Box::new(EpochLogRenderer::new(
-                Box::new(std::io::stdout()),
-                exp.name.clone(),
-            )))
-        };
-    let opts = FitOptions {
-        dir: run_dir.to_path_buf(),
-        resume,
-        renderer,
-    };
-    let start = std::time::Instant::now();
-    let (best, report) = fit(
-        model,
-        Arc::new(data.train),
-        Arc::new(data.valid),
-        &exp.training,
-        opts,
-        device,
-    )?;
-    let eo = EvalOptions {
-        seed: exp.training.seed,
-        ..Default::default()
-    };
-    let r = evaluate::<P, std::io::Sink>(&best, &data.test, &eo, device, None)?;
-    let ej = EvalJson::from_report(&r, exp.model.name(), exp.data.dataset(), "test", "iid", &eo);
-    std::fs::write(
-        run_dir.join("summary.json"),
-        serde_json::to_string_pretty(&TrainSummary {
-            fit: &report,
-            test: &ej,
-        })?,
-    )?;
-    println!(
-        "[{}] done in {:.1}s: best epoch {} (valid loss {:.4}); test {}",
-        exp.name,
-        start.elapsed().as_secs_f64(),
-        report.best_epoch,
-        report.best_valid_loss,
-        ej.table().replace('\n', "\n    ")
-    );
-    println!("[{}] run directory: {}", exp.name, run_dir.display());
+fn write_atomic(path: &Path, text: &str) -> Result<()> {
+    let tmp = path.with_extension("partial");
+    std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 
-/// Options of `eval` on a run directory.
-pub struct EvalArgs<'a> {
-    pub run_dir: &'a Path,
-    pub data_dir: &'a Path,
-    pub split: &'a str,
-    pub opts: EvalOptions,
+struct TrainVisit<'a> {
+    exp: &'a Experiment,
+    data: Splits,
+    a: &'a TrainArgs<'a>,
+}
+
+impl ModelVisitor for TrainVisit<'_> {
+    type Output = Result<TrainSummary>;
+    fn visit<M: Model>(self, spec: &M::Spec) -> Result<TrainSummary> {
+        let TrainVisit { exp, data, a } = self;
+        let training = exp.training();
+        let ad = a.device.clone().autodiff();
+        ad.seed(training.seed);
+        let p = M::build(spec, data.shape, &ad)?;
+        let model = exp.sswnp_config()?.init(p, data.shape.t_obs, &ad)?;
+        let renderer: Option<Box<dyn burn::train::renderer::MetricsRenderer>> =
+            if std::io::stdout().is_terminal() && !a.lines {
+                None
+            } else {
+                Some(Box::new(EpochLogRenderer::new(
+                    Box::new(std::io::stdout()),
+                    a.label.clone(),
+                )))
+            };
+        let opts = FitOptions {
+            dir: a.run_dir.to_path_buf(),
+            resume: a.resume,
+            renderer,
+        };
+        let start = Instant::now();
+        let first_epoch = if a.resume {
+            sswnp::train::last_checkpoint(a.run_dir).unwrap_or(0)
+        } else {
+            0
+        };
+        let fitted = fit(
+            model,
+            Arc::new(data.train),
+            Arc::new(data.valid),
+            &training,
+            opts,
+            a.device,
+        );
+        let train_s = start.elapsed().as_secs_f64();
+        let (best, report) = match fitted {
+            Ok(x) => x,
+            Err(TrainError::NonFinite(event)) => {
+                let s = TrainSummary {
+                    fit: None,
+                    diverged: Some(event),
+                    test: None,
+                    wall_s: train_s,
+                    epoch_s: 0.0,
+                };
+                write_atomic(
+                    &a.run_dir.join("summary.json"),
+                    &serde_json::to_string_pretty(&s)?,
+                )?;
+                return Err(TrainError::NonFinite(event)).with_context(|| a.label.clone());
+            }
+            Err(e) => return Err(e).with_context(|| format!("training {}", a.label)),
+        };
+        let epochs_here = report.last_epoch.saturating_sub(first_epoch).max(1);
+        let req = eval_request::<M>(exp, training.seed);
+        let test = M::evaluate(&best, &data.test, &req, a.device)?.named(
+            M::NAME,
+            exp.data.dataset(),
+            &format!("{}/test", exp.data.split()),
+        );
+        let s = TrainSummary {
+            fit: Some(report.clone()),
+            diverged: None,
+            test: Some(test.clone()),
+            wall_s: start.elapsed().as_secs_f64(),
+            epoch_s: train_s / epochs_here as f64,
+        };
+        write_atomic(
+            &a.run_dir.join("summary.json"),
+            &serde_json::to_string_pretty(&s)?,
+        )?;
+        println!(
+            "[{}] done in {:.1}s: best epoch {}/{} (valid loss {:.4}{}); test {}",
+            a.label,
+            s.wall_s,
+            report.best_epoch,
+            report.last_epoch,
+            report.best_valid_loss,
+            if report.skipped_steps > 0 {
+                format!(", {} non-finite steps skipped", report.skipped_steps)
+            } else {
+                String::new()
+            },
+            test.table().replace('\n', "\n    ")
+        );
+        println!("[{}] run directory: {}", a.label, a.run_dir.display());
+        Ok(s)
+    }
+}
+
+/// The evaluation `train` and `reproduce` run at the end: the model's protocol, the
+/// experiment's `eval` section.
+fn eval_request<M: Model>(exp: &Experiment, seed: u64) -> EvalRequest {
+    let e = &exp.eval;
+    EvalRequest {
+        k: e.k.unwrap_or(M::K),
+        protocol: e.protocol.clone(),
+        repeats: e.repeats,
+        seed,
+        ..Default::default()
+    }
+}
+
+/// Where `eval` reads its model from.
+pub enum EvalSource {
+    /// A run directory written by `train` (its `config.ron` and `best.bpk`).
+    Run(PathBuf),
+    /// Official weights of a registered model on a data split.
+    Checkpoint {
+        model: String,
+        checkpoint: PathBuf,
+        split: String,
+    },
+}
+
+/// Options of `eval`.
+pub struct EvalArgs {
+    pub source: EvalSource,
+    /// `train`, `valid` or `test`.
+    pub part: String,
+    pub req: EvalRequest,
+    /// Test-noise levels (0: the clean environment); one result per level.
+    pub test_noise: Vec<f64>,
     pub save_predictions: Option<PathBuf>,
+    pub data_dir: PathBuf,
 }
 
-/// `eval --run-dir`: the run's best model on one split.
-pub fn eval_run(a: EvalArgs<'_>, device: &Device) -> Result<EvalJson> {
-    let exp = crate::experiment::load(&a.run_dir.join("config.ron"))?;
-    let best = a.run_dir.join("best.bpk");
-    if !best.exists() {
-        bail!("{}: no best.bpk; has the run finished?", best.display());
-    }
-    let data = load_data(&exp.data, a.data_dir)?;
-    let scenes = match a.split {
-        "train" => data.train,
-        "valid" | "val" => data.valid,
-        "test" => data.test,
-        other => bail!("unknown split `{other}`; expected train, valid or test"),
-    };
-    match &exp.model {
-        ModelSpec::Gru(g) => {
-            let p = GruPredictorConfig::new()
-                .with_hidden(g.hidden)
-                .with_decoder_hidden(g.decoder_hidden)
-                .init(device);
-            let model = sswnp_config(&exp).init(p, data.t_obs, device)?;
-            let model = model.load_file(&best);
-            eval_model(&model, &scenes, &exp, a, device)
+/// `eval`: one result per test-noise level.
+pub fn eval(a: &EvalArgs, device: &Device) -> Result<Vec<EvalJson>> {
+    let (model_spec, exp_data, weights, official, sswnp) = match &a.source {
+        EvalSource::Run(dir) => {
+            let exp = crate::experiment::load(&dir.join("config.ron"))?;
+            let best = dir.join("best.bpk");
+            if !best.exists() {
+                bail!("{}: no best.bpk; has the run finished?", best.display());
+            }
+            let sswnp = exp.sswnp_config()?;
+            (exp.model, exp.data, best, false, sswnp)
         }
+        EvalSource::Checkpoint {
+            model,
+            checkpoint,
+            split,
+        } => {
+            let spec = ModelSpec::by_name(model).with_context(|| {
+                format!(
+                    "unknown model `{model}`; expected one of {}",
+                    ModelSpec::names().join(", ")
+                )
+            })?;
+            // The official weights of the registered ETH-UCY baselines; a model trained on
+            // another benchmark would name its data here.
+            let data = crate::datasource::DataSpec::EthUcy(crate::datasource::EthUcySpec {
+                split: split.clone(),
+                max_windows: None,
+            });
+            let baseline = sswnp::SswnpConfig::baseline();
+            (spec, data, checkpoint.clone(), true, baseline)
+        }
+    };
+    let data = datasource::load(&exp_data, &a.data_dir)?;
+    let shape = data.shape;
+    let scenes = data.part(&a.part)?;
+    model_spec.visit(EvalVisit {
+        a,
+        scenes: &scenes,
+        shape,
+        weights: &weights,
+        official,
+        sswnp,
+        dataset: exp_data.dataset(),
+        split: format!("{}/{}", exp_data.split(), a.part),
+        device,
+    })
+}
+
+struct EvalVisit<'a> {
+    a: &'a EvalArgs,
+    scenes: &'a [Scene],
+    shape: DataShape,
+    weights: &'a Path,
+    official: bool,
+    sswnp: sswnp::SswnpConfig,
+    dataset: &'static str,
+    split: String,
+    device: &'a Device,
+}
+
+impl ModelVisitor for EvalVisit<'_> {
+    type Output = Result<Vec<EvalJson>>;
+    fn visit<M: Model>(self, spec: &M::Spec) -> Result<Vec<EvalJson>> {
+        let d = self.device;
+        let model: Sswnp<M::P> = if self.official {
+            let p = M::load_official(spec, self.weights, d)?;
+            sswnp::SswnpConfig::baseline().init(p, self.shape.t_obs, d)?
+        } else {
+            let p = M::build(spec, self.shape, d)?;
+            let m = self.sswnp.init(p, self.shape.t_obs, d)?;
+            crate::checkpoint::load_module(m, self.weights)?
+        };
+        let mut out = Vec::new();
+        for &omega in &self.a.test_noise {
+            let scenes = crate::noise_env::noisy_scenes(self.scenes, omega, self.a.req.seed);
+            let mut r = M::evaluate(&model, &scenes, &self.a.req, d)?.named(
+                M::NAME,
+                self.dataset,
+                &self.split,
+            );
+            r.test_noise = omega;
+            out.push(r);
+        }
+        if let Some(path) = &self.a.save_predictions {
+            save_predictions(
+                &model,
+                self.scenes,
+                &self.a.req,
+                M::NAME,
+                self.dataset,
+                &self.split,
+                path,
+                d,
+            )?;
+        }
+        Ok(out)
     }
 }
 
-fn eval_model<P: Predictor>(
+/// Writes the K i.i.d. samples of `Predictor::decode` for every agent-window of the clean
+/// part (format `sswnp-predictions` v1, see `sswnp::eval`), through a temporary file so an
+/// interrupted run never leaves a truncated file in place of a complete one.
+#[allow(clippy::too_many_arguments)]
+fn save_predictions<P: sswnp::Predictor>(
     model: &Sswnp<P>,
     scenes: &[Scene],
-    exp: &Experiment,
-    a: EvalArgs<'_>,
+    req: &EvalRequest,
+    model_name: &str,
+    dataset: &str,
+    split: &str,
+    path: &Path,
     device: &Device,
-) -> Result<EvalJson> {
-    if scenes.is_empty() {
-        bail!("split `{}` has no scenes", a.split);
-    }
-    let r = if let Some(path) = &a.save_predictions {
-        // Write to a temporary file and rename, so an interrupted eval never leaves a truncated
-        // file in place of an earlier complete one.
-        let tmp = path.with_extension("partial");
-        let f = std::io::BufWriter::new(
-            std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?,
-        );
-        let s = &scenes[0];
-        let mut w = PredictionWriter::new(
-            f,
-            a.opts.k,
-            s.t_obs,
-            s.t_pred,
-            s.dt,
-            exp.model.name(),
-            exp.data.dataset(),
-            a.split,
-            a.opts.seed,
-        )?;
-        let r = evaluate(model, scenes, &a.opts, device, Some(&mut w))?;
-        w.finish()?;
-        std::fs::rename(&tmp, path)?;
-        r
-    } else {
-        evaluate::<P, std::io::Sink>(model, scenes, &a.opts, device, None)?
+) -> Result<()> {
+    let first = scenes.first().context("no scenes to save predictions of")?;
+    let tmp = path.with_extension("partial");
+    let f = std::io::BufWriter::new(
+        std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?,
+    );
+    let mut w = PredictionWriter::new(
+        f,
+        req.k,
+        first.t_obs,
+        first.t_pred,
+        first.dt,
+        model_name,
+        dataset,
+        split,
+        req.seed,
+    )?;
+    let opts = EvalOptions {
+        k: req.k,
+        reduction: req.reduction.unwrap_or_default(),
+        horizons: vec![],
+        batch_size: 64,
+        seed: req.seed,
     };
-    Ok(EvalJson::from_report(
-        &r,
-        exp.model.name(),
-        exp.data.dataset(),
-        a.split,
-        "iid",
-        &a.opts,
-    ))
+    let r = evaluate(model, scenes, &opts, device, Some(&mut w))?;
+    w.finish()?;
+    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
+    eprintln!(
+        "wrote {} ({} agent-windows, {} i.i.d. samples each from the model's decoder; their minADE/minFDE {:.4}/{:.4})",
+        path.display(),
+        r.overall.agents,
+        req.k,
+        r.overall.min_ade(),
+        r.overall.min_fde()
+    );
+    Ok(())
 }
 
 /// Parses `--min-reduction`.
-pub fn parse_reduction(s: &str) -> Result<MinReduction, String> {
+pub fn parse_reduction(s: &str) -> Result<sswnp::metrics::MinReduction, String> {
     s.parse()
-}
-
-/// Options of `eval --model M --checkpoint FILE` (official weights on an ETH-UCY split).
-pub struct CheckpointEval<'a> {
-    pub model: &'a str,
-    pub checkpoint: &'a Path,
-    pub split: &'a str,
-    pub part: &'a str,
-    pub protocol: Option<&'a str>,
-    pub k: usize,
-    pub repeats: usize,
-    pub seed: u64,
-    pub data_dir: &'a Path,
-}
-
-/// Evaluates an official checkpoint with the model's own protocol.
-pub fn eval_checkpoint(c: CheckpointEval<'_>, device: &Device) -> Result<EvalJson> {
-    use sswnp_baselines::{graph_tern, ssagcn};
-    use sswnp_datasets::eth_ucy::{EthSplit, EthUcyConfig, Part, load_part};
-    let split = EthSplit::from_name(c.split).ok_or_else(|| {
-        anyhow::anyhow!(
-            "unknown split `{}`; expected eth, hotel, univ, zara1, zara2",
-            c.split
-        )
-    })?;
-    let part = match c.part {
-        "train" => Part::Train,
-        "valid" | "val" => Part::Val,
-        "test" => Part::Test,
-        other => bail!("unknown part `{other}`; expected train, val or test"),
-    };
-    let ens = sswnp_datasets::ensure_dataset(c.data_dir, sswnp_datasets::DatasetId::EthUcy)?;
-    if ens.fetched {
-        eprintln!("fetched ETH-UCY into {}", ens.dir.display());
-    }
-    let scenes = load_part(c.data_dir, split, part, &EthUcyConfig::default())?.scenes;
-    let agents: usize = scenes.iter().map(|s| s.agents).sum();
-    let (protocol, reduction, ade, fde) = match c.model {
-        "graph-tern" => {
-            let protocol: graph_tern::Protocol = c.protocol.unwrap_or("aaai").parse()?;
-            let model = graph_tern::load_checkpoint(
-                graph_tern::GraphTernConfig::new().init(device),
-                c.checkpoint,
-            )?;
-            let cfg = graph_tern::EvalConfig::new(protocol)
-                .with_k(c.k)
-                .with_repeats(c.repeats)
-                .with_seed(c.seed);
-            let r = graph_tern::evaluate(&model, &scenes, &cfg, device)?;
-            (
-                format!("{}, {} repeats", c.protocol.unwrap_or("aaai"), c.repeats),
-                MinReduction::PerAgent,
-                r.min_ade,
-                r.min_fde,
-            )
-        }
-        "ssagcn" => {
-            let protocol = match c.protocol.unwrap_or("standard") {
-                "standard" => ssagcn::EvalProtocol::Standard,
-                "literal" | "test-py" => ssagcn::EvalProtocol::TestPyLiteral,
-                other => bail!("unknown SSAGCN protocol `{other}`; expected standard or literal"),
-            };
-            let model = ssagcn::load_official(c.checkpoint, device)?;
-            device.seed(c.seed);
-            let r = ssagcn::evaluate(&model, &scenes, protocol, c.k, 64, None, device)?;
-            (
-                protocol.label().to_string(),
-                MinReduction::PerAgentBestAde,
-                r.ade,
-                r.fde,
-            )
-        }
-        other => bail!("unknown model `{other}` for --checkpoint; expected graph-tern or ssagcn"),
-    };
-    Ok(EvalJson {
-        model: c.model.into(),
-        dataset: "eth-ucy".into(),
-        split: format!("{}/{}", c.split, c.part),
-        protocol,
-        k: c.k,
-        min_reduction: reduction.to_string(),
-        min_ade: ade,
-        min_fde: fde,
-        windows: scenes.len(),
-        agents,
-        seed: c.seed,
-        horizons: vec![],
-    })
 }

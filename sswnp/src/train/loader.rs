@@ -89,6 +89,7 @@ impl Iterator for EpochIter<'_> {
             self.loader.seed,
             &[self.epoch as u64, self.batch as u64, 0x57e9],
         ));
+        batch.step_index = Some((self.epoch, self.batch));
         self.batch += 1;
         Some(Ok(batch))
     }

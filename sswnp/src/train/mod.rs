@@ -11,6 +11,7 @@
 //! ```
 
 mod curves;
+mod guard;
 mod loader;
 mod metric;
 mod output;
@@ -32,6 +33,7 @@ use burn::train::{Learner, MetricEarlyStoppingStrategy, StoppingCondition, Super
 use serde::{Deserialize, Serialize};
 
 pub use curves::{Curve, CurvePoint, read_curves};
+pub use guard::{NonFiniteEvent, NonFiniteGuard, NonFinitePolicy, NonFiniteTerm};
 pub use loader::EpochLoader;
 pub use metric::{DisplacementMetric, ScalarMetric};
 pub use output::{DisplacementInput, ScalarInput, ScalarKind, SswnpOutput};
@@ -118,6 +120,9 @@ pub struct TrainingConfig {
     pub shuffle: bool,
     /// Seed of everything random: initialisation, shuffles, noise, sampling.
     pub seed: u64,
+    /// What a step with a NaN or infinite loss term or gradient does: stop the run (default)
+    /// or skip the step and count it.
+    pub non_finite: NonFinitePolicy,
 }
 
 impl Default for TrainingConfig {
@@ -138,6 +143,7 @@ impl Default for TrainingConfig {
             valid_k: 20,
             shuffle: true,
             seed: 42,
+            non_finite: NonFinitePolicy::Stop,
         }
     }
 }
@@ -175,6 +181,12 @@ pub enum TrainError {
     /// burn-train stopped with an error.
     #[error("training failed: {0}")]
     Learner(String),
+    /// A loss term or a gradient went NaN or infinite (policy [`NonFinitePolicy::Stop`]).
+    #[error(
+        "training diverged: {} became non-finite at epoch {}, step {} (set training.non_finite: Skip to skip such steps)",
+        .0.term, .0.epoch, .0.step
+    )]
+    NonFinite(NonFiniteEvent),
 }
 
 impl TrainingConfig {
@@ -209,6 +221,7 @@ impl TrainingConfig {
             valid_k: 0,
             shuffle,
             seed,
+            non_finite: NonFinitePolicy::Stop,
         }
     }
 
@@ -287,6 +300,13 @@ pub struct FitReport {
     pub stopped_early: bool,
     /// Path of the selected model (`best.bpk`).
     pub best_model: PathBuf,
+    /// Training steps skipped because of a non-finite loss or gradient (policy `Skip`), in this
+    /// process (a resumed run counts from its resumption).
+    #[serde(default)]
+    pub skipped_steps: usize,
+    /// The first such step.
+    #[serde(default)]
+    pub first_non_finite: Option<NonFiniteEvent>,
 }
 
 /// The newest epoch that has a complete model + optimiser + scheduler checkpoint in `dir`.
@@ -362,7 +382,9 @@ pub fn fit<P: Predictor>(
     }
 
     let ad = device.clone().autodiff();
-    let model = model.with_valid_k(cfg.valid_k);
+    let interrupter = burn::train::Interrupter::new();
+    let guard = Arc::new(NonFiniteGuard::new(cfg.non_finite, interrupter.clone()));
+    let model = model.with_valid_k(cfg.valid_k).with_guard(guard.clone());
     // `to_device` would give an intermediary module that cannot be optimised: fork instead,
     // unless the model was already built on an autodiff device.
     let model = if model.devices().first().is_some_and(|d| d.is_autodiff()) {
@@ -448,6 +470,7 @@ pub fn fit<P: Predictor>(
         .metric_train_numeric(ScalarMetric::ss())
         .with_default_checkpointers()
         .with_application_logger(None)
+        .with_interrupter(interrupter)
         .num_epochs(cfg.epochs);
     if cfg.valid_k > 0 {
         training = training
@@ -475,6 +498,9 @@ pub fn fit<P: Predictor>(
 
     ad.seed(cfg.seed);
     let result = training.launch(Learner::new(model, optim, lr_scheduler));
+    if let (NonFinitePolicy::Stop, Some(event)) = (cfg.non_finite, guard.first()) {
+        return Err(TrainError::NonFinite(event));
+    }
     if let Some(err) = result.error {
         return Err(TrainError::Learner(err.to_string()));
     }
@@ -509,6 +535,8 @@ pub fn fit<P: Predictor>(
         resumed_after: resume_from,
         stopped_early: last_epoch < cfg.epochs,
         best_model,
+        skipped_steps: guard.skipped(),
+        first_non_finite: guard.first(),
     };
     let path = dir.join("report.json");
     let json = serde_json::to_string_pretty(&report).expect("report serialises");

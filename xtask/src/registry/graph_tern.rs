@@ -1,0 +1,109 @@
+//! Graph-TERN (`baselines/src/graph_tern/`): ETH-UCY, AAAI protocol, official weights.
+
+use std::path::Path;
+
+use anyhow::{Result, bail};
+use burn::prelude::*;
+use serde::{Deserialize, Serialize};
+use sswnp::train::TrainingConfig;
+use sswnp::{Scene, Sswnp};
+use sswnp_baselines::graph_tern::{self, GraphTern, GraphTernConfig, GraphTernTrainingConfig};
+
+use super::{DataShape, EvalRequest, Model};
+use crate::report::EvalJson;
+
+/// Settings of Graph-TERN in an experiment config (the rest is the original's).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GraphTernSpec {
+    /// Hidden channels of the ST-MRGCN (the original: 16).
+    pub hidden: usize,
+    /// Mixture components per control point (the original: 8).
+    pub mixtures: usize,
+}
+
+impl Default for GraphTernSpec {
+    fn default() -> Self {
+        let c = GraphTernConfig::new();
+        Self {
+            hidden: c.hidden,
+            mixtures: c.mixtures,
+        }
+    }
+}
+
+fn config(spec: &GraphTernSpec, shape: DataShape) -> GraphTernConfig {
+    GraphTernConfig::new()
+        .with_obs_len(shape.t_obs)
+        .with_pred_len(shape.t_pred)
+        .with_hidden(spec.hidden)
+        .with_mixtures(spec.mixtures)
+}
+
+/// Registry entry.
+pub struct GraphTernModel;
+
+impl Model for GraphTernModel {
+    type P = GraphTern;
+    type Spec = GraphTernSpec;
+    const NAME: &'static str = "graph-tern";
+    /// `test.py` averages 10 whole-test repeats.
+    const REPEATS: usize = 10;
+
+    fn build(spec: &GraphTernSpec, shape: DataShape, device: &Device) -> Result<GraphTern> {
+        Ok(config(spec, shape).init(device))
+    }
+
+    /// `train.py`: 128 windows per plain-SGD step at 1e-4 on the window-summed loss, StepLR
+    /// ×0.8 every 128 epochs, 512 epochs, lowest validation loss kept.
+    fn original_training(_spec: &GraphTernSpec) -> TrainingConfig {
+        GraphTernTrainingConfig::new().to_sswnp(0)
+    }
+
+    /// AAAI (the paper's: top-4 pruning, 20 rounds, most diverse round; `repeats` whole-test
+    /// repeats averaged) or `iid`.
+    fn evaluate(
+        model: &Sswnp<GraphTern>,
+        scenes: &[Scene],
+        req: &EvalRequest,
+        device: &Device,
+    ) -> Result<EvalJson> {
+        let protocol: graph_tern::Protocol = req.protocol.as_deref().unwrap_or("aaai").parse()?;
+        req.only_own_protocol(Self::NAME, &protocol.to_string(), true)?;
+        let repeats = req.repeats.unwrap_or(Self::REPEATS);
+        let cfg = graph_tern::EvalConfig::new(protocol)
+            .with_k(req.k)
+            .with_repeats(repeats)
+            .with_seed(req.seed);
+        let r = graph_tern::evaluate(&model.predictor, scenes, &cfg, device)?;
+        Ok(EvalJson {
+            model: String::new(),
+            dataset: String::new(),
+            split: String::new(),
+            protocol: format!("{protocol}, {repeats} repeats"),
+            k: req.k,
+            min_reduction: sswnp::metrics::MinReduction::PerAgent.to_string(),
+            min_ade: r.min_ade,
+            min_fde: r.min_fde,
+            windows: scenes.len(),
+            agents: scenes.iter().map(|s| s.agents).sum(),
+            seed: req.seed,
+            test_noise: 0.0,
+            horizons: vec![],
+        })
+    }
+
+    fn load_official(spec: &GraphTernSpec, path: &Path, device: &Device) -> Result<GraphTern> {
+        if *spec != GraphTernSpec::default() {
+            bail!("the official Graph-TERN weights need the default settings");
+        }
+        let shape = DataShape {
+            t_obs: 8,
+            t_pred: 12,
+        };
+        Ok(graph_tern::load_checkpoint(
+            config(spec, shape).init(device),
+            path,
+        )?)
+    }
+}

@@ -1,0 +1,213 @@
+//! The models the command line knows, behind one trait.
+//!
+//! Adding a model: implement [`Model`] in a file of this folder and add one line to
+//! `models!` below. `train --config`, `eval` (run directories and official weights),
+//! `reproduce` and `sweep` then know it; nothing else matches on model names.
+
+mod graph_tern;
+mod gru;
+mod ssagcn;
+
+use std::fmt::Debug;
+use std::path::Path;
+
+use anyhow::{Result, bail};
+use burn::prelude::*;
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use sswnp::train::TrainingConfig;
+use sswnp::{Predictor, Scene, Sswnp};
+
+use crate::report::EvalJson;
+
+/// What a model needs to know about its data to be built.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DataShape {
+    /// Observed steps.
+    pub t_obs: usize,
+    /// Predicted steps.
+    pub t_pred: usize,
+}
+
+/// How `eval` was asked to evaluate.
+#[derive(Clone, Debug)]
+pub struct EvalRequest {
+    /// Samples per agent.
+    pub k: usize,
+    /// Protocol name (`None`: the model's own default).
+    pub protocol: Option<String>,
+    /// Whole-test repeats (`None`: the model's own; only protocols that average repeats).
+    pub repeats: Option<usize>,
+    /// Sampling seed.
+    pub seed: u64,
+    /// Extra horizons in steps (the generic i.i.d. protocol only).
+    pub horizons: Vec<usize>,
+    /// Min reduction (the generic i.i.d. protocol only; `None`: per agent).
+    pub reduction: Option<sswnp::metrics::MinReduction>,
+}
+
+impl Default for EvalRequest {
+    fn default() -> Self {
+        Self {
+            k: 20,
+            protocol: None,
+            repeats: None,
+            seed: 0,
+            horizons: vec![],
+            reduction: None,
+        }
+    }
+}
+
+impl EvalRequest {
+    /// Errors when a flag of the generic protocol was given to a model's own protocol, which
+    /// fixes these itself (no flag is silently ignored).
+    pub fn only_own_protocol(&self, model: &str, protocol: &str, repeats: bool) -> Result<()> {
+        if self.reduction.is_some() || !self.horizons.is_empty() {
+            bail!(
+                "--min-reduction and --horizons apply to the generic iid protocol; {model}'s {protocol} protocol fixes its own reduction and horizon"
+            );
+        }
+        if !repeats && self.repeats.is_some() {
+            bail!("--repeats: {model}'s {protocol} protocol does not average repeats");
+        }
+        Ok(())
+    }
+}
+
+/// One registered model.
+pub trait Model: 'static {
+    /// The predictor.
+    type P: Predictor;
+    /// Its settings in an experiment config (`model: Ssagcn((...))`).
+    type Spec: Clone + Debug + PartialEq + Default + Serialize + DeserializeOwned;
+    /// Name on the command line, in run directories and in tables.
+    const NAME: &'static str;
+    /// Samples per agent of the model's own evaluation (best-of-K).
+    const K: usize = 20;
+    /// Whole-test repeats of its own evaluation (models whose protocol averages repeats).
+    const REPEATS: usize = 1;
+    /// Builds the predictor for data of `shape`.
+    fn build(spec: &Self::Spec, shape: DataShape, device: &Device) -> Result<Self::P>;
+    /// The original's training schedule (optimiser, rate, schedule, batch, epochs).
+    fn original_training(spec: &Self::Spec) -> TrainingConfig;
+    /// Evaluates with the model's own protocol (the one its paper reports), or the one named
+    /// in `req.protocol`.
+    fn evaluate(
+        model: &Sswnp<Self::P>,
+        scenes: &[Scene],
+        req: &EvalRequest,
+        device: &Device,
+    ) -> Result<EvalJson> {
+        generic_evaluate(model, scenes, req, device)
+    }
+    /// Loads the original authors' weights, where they exist.
+    fn load_official(_spec: &Self::Spec, path: &Path, _device: &Device) -> Result<Self::P> {
+        bail!(
+            "{}: no official weights are known for model `{}`",
+            path.display(),
+            Self::NAME
+        )
+    }
+}
+
+/// Generic code that runs for any registered model (see [`ModelSpec::visit`]).
+pub trait ModelVisitor {
+    /// What the visit returns.
+    type Output;
+    /// Runs for model `M` with its settings.
+    fn visit<M: Model>(self, spec: &M::Spec) -> Self::Output;
+}
+
+/// The i.i.d. protocol of the core: `k` samples from `Predictor::decode`, best-of-k.
+pub fn generic_evaluate<P: Predictor>(
+    model: &Sswnp<P>,
+    scenes: &[Scene],
+    req: &EvalRequest,
+    device: &Device,
+) -> Result<EvalJson> {
+    if let Some(p) = req.protocol.as_deref().filter(|p| *p != "iid") {
+        bail!("unknown protocol `{p}` for this model; expected iid");
+    }
+    if req.repeats.is_some_and(|r| r != 1) {
+        bail!("--repeats: the iid protocol does not average repeats");
+    }
+    let opts = sswnp::eval::EvalOptions {
+        k: req.k,
+        reduction: req.reduction.unwrap_or_default(),
+        horizons: req.horizons.clone(),
+        batch_size: 64,
+        seed: req.seed,
+    };
+    let r = sswnp::eval::evaluate::<P, std::io::Sink>(model, scenes, &opts, device, None)?;
+    Ok(EvalJson::from_report(&r, "iid", &opts))
+}
+
+macro_rules! models {
+    ($($variant:ident => $model:ty),* $(,)?) => {
+        /// A model and its settings, as written in an experiment config.
+        #[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+        #[serde(deny_unknown_fields)]
+        pub enum ModelSpec {
+            $(
+                #[doc = concat!("`", stringify!($variant), "`: see `registry::", stringify!($model), "`.")]
+                $variant(<$model as Model>::Spec),
+            )*
+        }
+
+        impl ModelSpec {
+            /// Runs generic code for the model this spec names.
+            pub fn visit<V: ModelVisitor>(&self, v: V) -> V::Output {
+                match self {
+                    $(Self::$variant(s) => v.visit::<$model>(s),)*
+                }
+            }
+
+            /// The model's name (`graph-tern`).
+            pub fn name(&self) -> &'static str {
+                match self {
+                    $(Self::$variant(_) => <$model as Model>::NAME,)*
+                }
+            }
+
+            /// The default settings of the model called `name`.
+            pub fn by_name(name: &str) -> Option<Self> {
+                $(
+                    if name == <$model as Model>::NAME {
+                        return Some(Self::$variant(Default::default()));
+                    }
+                )*
+                None
+            }
+
+            /// Names of all registered models.
+            pub fn names() -> Vec<&'static str> {
+                vec![$(<$model as Model>::NAME),*]
+            }
+        }
+    };
+}
+
+models! {
+    Gru => gru::Gru,
+    GraphTern => graph_tern::GraphTernModel,
+    Ssagcn => ssagcn::SsagcnModel,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip_and_are_unique() {
+        let names = ModelSpec::names();
+        for n in &names {
+            assert_eq!(ModelSpec::by_name(n).unwrap().name(), *n);
+        }
+        let mut sorted = names.clone();
+        sorted.sort();
+        sorted.dedup();
+        assert_eq!(sorted.len(), names.len());
+        assert!(ModelSpec::by_name("nope").is_none());
+    }
+}
