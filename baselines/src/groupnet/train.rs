@@ -44,6 +44,7 @@ pub fn training_config(seed: u64, valid_k: usize) -> TrainingConfig {
         valid_k,
         shuffle: true,
         seed,
+        ..TrainingConfig::default()
     }
 }
 

@@ -68,7 +68,7 @@ impl EvalRequest {
                 "--min-reduction and --horizons apply to the generic iid protocol; {model}'s {protocol} protocol fixes its own reduction and horizon"
             );
         }
-        if !repeats && self.repeats.is_some() {
+        if !repeats && self.repeats.is_some_and(|r| r != 1) {
             bail!("--repeats: {model}'s {protocol} protocol does not average repeats");
         }
         Ok(())
