@@ -5,7 +5,9 @@
 //! samples of `nba/groupnet_subset` (10 train, then 10 test) cycled to 32, when
 //! `SSWNP_DATA_DIR` points at the datasets (relative paths are taken from the repository
 //! root); else 32 synthetic 11-agent scenes. The same 32 scenes were used to time the original
-//! PyTorch step (see the README's figures). Prints the ratio B+SSWNP / B of the mean step time.
+//! PyTorch step. Before criterion's measurement, B and B+SSWNP alternate step by step
+//! (`GROUPNET_BENCH_ROUNDS`, default 5) and the ratio B+SSWNP / B of their means is printed;
+//! a criterion filter that matches nothing (`-- none`) prints only that.
 //!
 //! `cargo bench --profile dev -p sswnp-baselines --bench groupnet`
 
@@ -15,8 +17,10 @@ use std::time::Instant;
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use sswnp::{Scene, SceneBatcher, SswnpConfig};
-use sswnp_baselines::groupnet::{GroupNetConfig, PAPER_LAMBDA, PAPER_OMEGA};
+use sswnp::{Scene, SceneBatcher, Sswnp, SswnpConfig};
+use sswnp_baselines::groupnet::{GroupNet, GroupNetConfig, PAPER_LAMBDA, PAPER_OMEGA};
+
+type Opt = burn::optim::ModuleOptimizer;
 use sswnp_datasets::nba::{NbaConfig, NbaPart, load_groupnet};
 
 const BATCH: usize = 32;
@@ -60,43 +64,56 @@ fn groupnet(c: &mut Criterion) {
     let ad = device.clone().autodiff();
     ad.seed(0);
     let batch = SceneBatcher::default().batch_scenes(&scenes, &ad);
+    let variants = [
+        ("B", SswnpConfig::baseline()),
+        ("B+SSWNP", SswnpConfig::new(PAPER_OMEGA, PAPER_LAMBDA)),
+    ];
+    let mut models: Vec<_> = variants
+        .iter()
+        .map(|(_, cfg)| {
+            cfg.clone()
+                .init(GroupNetConfig::new().init(&ad), 5, &ad)
+                .expect("wrapper")
+        })
+        .collect();
+    let mut opts: Vec<_> = variants.iter().map(|_| AdamConfig::new().init()).collect();
+    let step = |model: &mut Sswnp<GroupNet>, opt: &mut Opt| {
+        let l = model.forward_train(batch.clone());
+        let g = GradientsParams::from_grads(l.total.backward(), &*model);
+        *model = opt.step(1e-4, model.clone(), g);
+        l.clean.into_scalar::<f32>();
+    };
+    // Warm-up, then the two variants alternate step by step, so that a change of the machine's
+    // load hits both alike; the ratio is taken from these means.
+    let rounds: usize = std::env::var("GROUPNET_BENCH_ROUNDS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(5);
+    let mut secs = vec![0.0f64; variants.len()];
+    for round in 0..rounds + 1 {
+        for (i, (m, o)) in models.iter_mut().zip(opts.iter_mut()).enumerate() {
+            let start = Instant::now();
+            step(m, o);
+            if round > 0 {
+                secs[i] += start.elapsed().as_secs_f64();
+            }
+        }
+    }
+    for ((label, _), s) in variants.iter().zip(&secs) {
+        eprintln!(
+            "groupnet train step/{label}: {:.1} ms (mean of {rounds} alternating steps, {BATCH} scenes)",
+            1e3 * s / rounds as f64
+        );
+    }
+    eprintln!("groupnet train step B+SSWNP / B = {:.2}", secs[1] / secs[0]);
     let mut group = c.benchmark_group("groupnet");
     group.throughput(Throughput::Elements(scenes.len() as u64));
     group.sample_size(10);
-    let mut means = Vec::new();
-    for (label, cfg) in [
-        ("B", SswnpConfig::baseline()),
-        ("B+SSWNP", SswnpConfig::new(PAPER_OMEGA, PAPER_LAMBDA)),
-    ] {
-        let mut model = cfg
-            .init(GroupNetConfig::new().init(&ad), 5, &ad)
-            .expect("wrapper");
-        let mut opt = AdamConfig::new().init();
-        let mut step = |model: &mut sswnp::Sswnp<sswnp_baselines::groupnet::GroupNet>| {
-            let l = model.forward_train(batch.clone());
-            let g = GradientsParams::from_grads(l.total.backward(), &*model);
-            *model = opt.step(1e-4, model.clone(), g);
-            l.clean.into_scalar::<f32>();
-        };
-        // Warm-up, then a plain mean over 10 steps for the ratio.
-        for _ in 0..2 {
-            step(&mut model);
-        }
-        let start = Instant::now();
-        for _ in 0..10 {
-            step(&mut model);
-        }
-        let ms = 1e3 * start.elapsed().as_secs_f64() / 10.0;
-        eprintln!("groupnet train step/{label}: {ms:.1} ms (mean of 10, 32 scenes)");
-        means.push(ms);
+    for (((label, _), m), o) in variants.iter().zip(models.iter_mut()).zip(opts.iter_mut()) {
         group.bench_function(format!("train_step/flex/{label}"), |b| {
-            b.iter(|| step(&mut model));
+            b.iter(|| step(m, o));
         });
     }
-    eprintln!(
-        "groupnet train step B+SSWNP / B = {:.2}",
-        means[1] / means[0]
-    );
     group.finish();
 }
 
