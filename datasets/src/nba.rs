@@ -535,6 +535,62 @@ pub fn socialvae_scenes(rec: &Recording, units: NbaUnits) -> Result<(Vec<Scene>,
     Ok((scenes, report))
 }
 
+/// A SocialVAE window (8 + 12 frames, [`SOCIALVAE_DT`] apart) resampled to GroupNet's grid:
+/// 5 past + 10 future steps [`GROUPNET_DT`] apart, starting at the window's first frame, by
+/// linear interpolation between the two neighbouring frames (the 15 GroupNet steps span 5.6 s
+/// of the window's 9.12 s). Only windows of exactly [`GROUPNET_AGENTS`] agents (10 players and
+/// the ball, last) with every point present qualify; others give `None`.
+///
+/// This is the stand-in for GroupNet's arrays when those are absent: real games, but another
+/// preprocessing, player order by id (not home team then visitors, so GroupNet's team one-hot
+/// does not mean "team" here) and overlapping windows (stride one frame). Its numbers are not
+/// comparable with GroupNet's.
+pub fn socialvae_on_groupnet_grid(s: &Scene) -> Option<Scene> {
+    let frames = s.t_obs + s.t_pred;
+    if s.agents != GROUPNET_AGENTS
+        || s.dt <= 0.0
+        || !s.past_valid.iter().chain(&s.future_valid).all(|&v| v)
+    {
+        return None;
+    }
+    let ratio = GROUPNET_DT as f64 / s.dt as f64;
+    if ((GROUPNET_STEPS - 1) as f64 * ratio) > (frames - 1) as f64 {
+        return None;
+    }
+    let point = |a: usize, f: usize| -> [f32; 2] {
+        if f < s.t_obs {
+            s.past[a * s.t_obs + f]
+        } else {
+            s.future[a * s.t_pred + f - s.t_obs]
+        }
+    };
+    let mut past = Vec::with_capacity(GROUPNET_AGENTS * GROUPNET_OBS);
+    let mut future = Vec::with_capacity(GROUPNET_AGENTS * GROUPNET_PRED);
+    for a in 0..GROUPNET_AGENTS {
+        for k in 0..GROUPNET_STEPS {
+            let t = k as f64 * ratio;
+            let i = (t.floor() as usize).min(frames - 1);
+            let w = (t - i as f64) as f32;
+            let p0 = point(a, i);
+            let p1 = point(a, (i + 1).min(frames - 1));
+            let p = [p0[0] + w * (p1[0] - p0[0]), p0[1] + w * (p1[1] - p0[1])];
+            if k < GROUPNET_OBS {
+                past.push(p);
+            } else {
+                future.push(p);
+            }
+        }
+    }
+    Some(Scene::complete(
+        GROUPNET_OBS,
+        GROUPNET_PRED,
+        GROUPNET_DT,
+        past,
+        future,
+        s.meta.clone(),
+    ))
+}
+
 /// Loads all SocialVAE rebound files of a part, in sorted file-name order.
 pub fn load_socialvae(data_dir: &Path, part: NbaPart, cfg: &NbaConfig) -> Result<NbaLoaded> {
     let dir = socialvae_dir(data_dir, part);
@@ -595,6 +651,50 @@ pub fn load_socialvae(data_dir: &Path, part: NbaPart, cfg: &NbaConfig) -> Result
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn socialvae_windows_resample_linearly_to_the_groupnet_grid() {
+        // 11 agents moving at constant velocity (a, 2a) per SocialVAE frame: on GroupNet's
+        // grid step k sits at frame k·0.4/0.48, so the x coordinate is a·k·5/6.
+        let (obs, pred) = (SOCIALVAE_OBS, SOCIALVAE_PRED);
+        let mut past = Vec::new();
+        let mut future = Vec::new();
+        for a in 0..11 {
+            for f in 0..obs + pred {
+                let p = [a as f32 * f as f32, 2.0 * a as f32 * f as f32];
+                if f < obs {
+                    past.push(p)
+                } else {
+                    future.push(p)
+                }
+            }
+        }
+        let s = Scene::complete(obs, pred, SOCIALVAE_DT, past, future, SceneMeta::default());
+        let g = socialvae_on_groupnet_grid(&s).unwrap();
+        assert_eq!(
+            (g.agents, g.t_obs, g.t_pred, g.dt),
+            (11, 5, 10, GROUPNET_DT)
+        );
+        for a in 0..11 {
+            for k in 0..15 {
+                let p = if k < 5 {
+                    g.past[a * 5 + k]
+                } else {
+                    g.future[a * 10 + k - 5]
+                };
+                let want = a as f32 * k as f32 * 5.0 / 6.0;
+                assert!((p[0] - want).abs() < 1e-4 && (p[1] - 2.0 * want).abs() < 2e-4);
+            }
+        }
+        // Ten agents do not qualify.
+        let mut ten = s.clone();
+        ten.agents = 10;
+        ten.past.truncate(10 * obs);
+        ten.future.truncate(10 * pred);
+        ten.past_valid.truncate(10 * obs);
+        ten.future_valid.truncate(10 * pred);
+        assert!(socialvae_on_groupnet_grid(&ten).is_none());
+    }
 
     /// An npy v1.0 file with the given header fields and raw data bytes.
     pub(crate) fn npy_bytes(descr: &str, fortran: bool, shape: &str, data: &[u8]) -> Vec<u8> {

@@ -123,16 +123,30 @@ impl StepErrorSums {
     }
 }
 
-/// Scores `model` on `scenes` with the `test_nba.py` protocol: 20 samples from the clean past,
-/// batches of 128, every batch reseeded from `(seed, batch)`.
+/// Scores `model` on `scenes` with the `test_nba.py` protocol: `k` samples (the original:
+/// [`SAMPLES`] = 20) from the clean past, batches of 128, every batch reseeded from
+/// `(seed, batch)`. Scenes must have 11 agents and at least 10 future steps 0.4 s apart.
 pub fn evaluate(
     model: &GroupNet,
     scenes: &[Scene],
+    k: usize,
     seed: u64,
     device: &Device,
 ) -> Result<NbaErrors, GroupNetError> {
+    if k == 0 {
+        return Err(GroupNetError::Config("k must be positive".into()));
+    }
     if scenes.is_empty() {
         return Err(GroupNetError::Config("no scenes to evaluate".into()));
+    }
+    if let Some(s) = scenes
+        .iter()
+        .find(|s| (s.dt - 0.4).abs() > 1e-4 || s.t_pred < 10)
+    {
+        return Err(GroupNetError::Config(format!(
+            "the test_nba.py horizons need 10 future steps 0.4 s apart, got {} steps {} s apart",
+            s.t_pred, s.dt
+        )));
     }
     if let Some(s) = scenes.iter().find(|s| s.agents != AGENTS) {
         return Err(GroupNetError::Config(format!(
@@ -145,7 +159,7 @@ pub fn evaluate(
         device.seed(mix_seed(seed, &[i as u64, 0x6e6261]));
         let batch = SceneBatcher::default().batch_scenes(chunk, device);
         let f = model.encode(&batch.observed);
-        let pred = model.decode(&f, SAMPLES); // [B, N, K, T, 2]
+        let pred = model.decode(&f, k); // [B, N, K, T, 2]
         let [b, n, k, t, _] = pred.dims();
         let pred = pred
             .into_data()

@@ -266,3 +266,26 @@ fn trains_b_and_b_plus_sswnp_through_sswnp_train_fit() {
         assert_eq!(out.dims(), [2, 11, 3, 10, 2]);
     }
 }
+
+#[test]
+fn evaluate_scores_11_agent_scenes_and_rejects_others() {
+    let device = Device::flex();
+    device.seed(1);
+    let model = GroupNetConfig::new().init(&device);
+    let sc = scenes(3, 8);
+    let r = super::evaluate(&model, &sc, 4, 1, &device).unwrap();
+    assert_eq!((r.agents, r.scenes), (33, 3));
+    assert!(
+        r.ade
+            .iter()
+            .chain(&r.fde)
+            .all(|v| v.is_finite() && *v > 0.0)
+    );
+    // ADE grows with the horizon for an untrained model drifting away, FDE ≥ ADE at 4 s.
+    assert!(r.fde[3] >= r.ade[3]);
+    // (Same seed, same numbers holds per process; Flex's RNG is process-global and other
+    // tests of this binary reseed it concurrently, so it is not asserted here.)
+    let mut bad = sc.clone();
+    bad[1].dt = 0.48;
+    assert!(super::evaluate(&model, &bad, 4, 1, &device).is_err());
+}

@@ -5,6 +5,7 @@
 //! `reproduce` and `sweep` then know it; nothing else matches on model names.
 
 mod graph_tern;
+mod groupnet;
 mod gru;
 mod ssagcn;
 
@@ -192,6 +193,7 @@ models! {
     Gru => gru::Gru,
     GraphTern => graph_tern::GraphTernModel,
     Ssagcn => ssagcn::SsagcnModel,
+    GroupNet => groupnet::GroupNetModel,
 }
 
 #[cfg(test)]
