@@ -16,8 +16,6 @@ use std::io::{Read, Write};
 use std::path::{Component, Path, PathBuf};
 use std::time::Duration;
 
-use indicatif::{ProgressBar, ProgressStyle};
-
 use crate::DatasetId;
 use crate::error::{DataError, Result, io_err};
 use crate::verify::{self, ChecksumEntry, Digest};
@@ -152,13 +150,55 @@ pub fn manual_instructions(which: DatasetId, data_dir: &Path) -> String {
     )
 }
 
+/// Where [`fetch`] reports its progress; the library draws nothing itself (the command line
+/// draws bars, tests pass none).
+pub trait Progress: Send + Sync {
+    /// A task starts: `what` is a file or dataset name, `total` its size when known, in bytes
+    /// when `bytes`, else in files.
+    fn start(&self, what: &str, total: Option<u64>, bytes: bool) -> Box<dyn ProgressTask>;
+    /// A one-line notice (e.g. "fetching it now, first use").
+    fn notice(&self, text: &str);
+}
+
+/// One running task of a [`Progress`].
+pub trait ProgressTask {
+    /// `n` more bytes or files done.
+    fn inc(&self, n: u64);
+    /// Done.
+    fn finish(&self);
+}
+
+struct Silent;
+impl ProgressTask for Silent {
+    fn inc(&self, _n: u64) {}
+    fn finish(&self) {}
+}
+
 /// Fetch options.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Default)]
 pub struct FetchOptions {
     /// Download again even when a file is present and correct.
     pub force: bool,
-    /// Draw no progress bars.
-    pub quiet: bool,
+    /// Where progress goes (`None`: nowhere).
+    pub progress: Option<std::sync::Arc<dyn Progress>>,
+}
+
+impl std::fmt::Debug for FetchOptions {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FetchOptions")
+            .field("force", &self.force)
+            .field("progress", &self.progress.is_some())
+            .finish()
+    }
+}
+
+impl FetchOptions {
+    fn task(&self, what: &str, total: Option<u64>, bytes: bool) -> Box<dyn ProgressTask> {
+        match &self.progress {
+            Some(p) => p.start(what, total, bytes),
+            None => Box::new(Silent),
+        }
+    }
 }
 
 /// What [`fetch`] did.
@@ -168,26 +208,6 @@ pub struct FetchReport {
     pub downloaded: usize,
     /// Files already present and correct.
     pub present: usize,
-}
-
-fn bar(len: Option<u64>, msg: String, quiet: bool, bytes: bool) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let pb = match len {
-        Some(l) => ProgressBar::new(l),
-        None => ProgressBar::new_spinner(),
-    };
-    let tpl = match (len.is_some(), bytes) {
-        (true, true) => "{msg} [{bar:30}] {bytes}/{total_bytes} {bytes_per_sec} eta {eta}",
-        (true, false) => "{msg} [{bar:30}] {pos}/{len} files",
-        (false, _) => "{msg} {spinner} {bytes} {bytes_per_sec}",
-    };
-    if let Ok(style) = ProgressStyle::with_template(tpl) {
-        pb.set_style(style.progress_chars("=> "));
-    }
-    pb.set_message(msg);
-    pb
 }
 
 fn agent() -> ureq::Agent {
@@ -205,7 +225,7 @@ fn download(
     dest: &Path,
     manual: &str,
     bar_msg: Option<String>,
-    quiet: bool,
+    opts: &FetchOptions,
 ) -> Result<()> {
     let fail = |reason: String| DataError::Download {
         url: url.to_string(),
@@ -215,8 +235,8 @@ fn download(
     let mut resp = agent.get(url).call().map_err(|e| fail(e.to_string()))?;
     let len = resp.body().content_length();
     let pb = match bar_msg {
-        Some(m) => bar(len, m, quiet, true),
-        None => ProgressBar::hidden(),
+        Some(m) => opts.task(&m, len, true),
+        None => Box::new(Silent),
     };
     if let Some(parent) = dest.parent() {
         std::fs::create_dir_all(parent).map_err(io_err(parent))?;
@@ -233,7 +253,7 @@ fn download(
         pb.inc(n as u64);
     }
     out.flush().map_err(io_err(dest))?;
-    pb.finish_and_clear();
+    pb.finish();
     Ok(())
 }
 
@@ -322,12 +342,11 @@ fn fetch_into(
         .iter()
         .filter(|s| matches!(s, Source::File { .. }))
         .count() as u64;
-    let files_bar = bar(
-        Some(n_files),
-        format!("{which}"),
-        opts.quiet || n_files < 2,
-        false,
-    );
+    let files_bar: Box<dyn ProgressTask> = if n_files < 2 {
+        Box::new(Silent)
+    } else {
+        opts.task(&format!("{which}"), Some(n_files), false)
+    };
     for src in &srcs {
         match src {
             Source::File { url, dest, digest } => {
@@ -340,14 +359,7 @@ fn fetch_into(
                 }
                 let part = staging.join(dest.replace('/', "__"));
                 let big = n_files < 10 || matches!(digest, Digest::GitBlobSha1(_));
-                download(
-                    &agent,
-                    url,
-                    &part,
-                    &manual,
-                    big.then(|| dest.clone()),
-                    opts.quiet,
-                )?;
+                download(&agent, url, &part, &manual, big.then(|| dest.clone()), opts)?;
                 if let Some(problem) = verify::check_file(&part, digest)? {
                     return Err(DataError::Download {
                         url: url.clone(),
@@ -383,7 +395,7 @@ fn fetch_into(
                     &archive,
                     &manual,
                     Some(format!("{which}: {dest} (archive)")),
-                    opts.quiet,
+                    opts,
                 )?;
                 let unpack_dir = staging.join("unpacked");
                 let _ = std::fs::remove_dir_all(&unpack_dir);
@@ -395,7 +407,7 @@ fn fetch_into(
             }
         }
     }
-    files_bar.finish_and_clear();
+    files_bar.finish();
     let _ = std::fs::remove_dir(staging);
     verify::verify(data_dir, which)?;
     Ok(report)
@@ -449,10 +461,11 @@ pub struct Ensured {
     pub fetched: bool,
 }
 
-/// Makes sure `which` is in `data_dir`, fetching it on first use (and saying so on stderr).
+/// Makes sure `which` is in `data_dir`, fetching it on first use (and saying so through
+/// `opts.progress`).
 ///
 /// Only checks that the files exist; `cargo xtask data verify` checks their content.
-pub fn ensure_dataset(data_dir: &Path, which: DatasetId) -> Result<Ensured> {
+pub fn ensure_dataset(data_dir: &Path, which: DatasetId, opts: &FetchOptions) -> Result<Ensured> {
     let dir = which.dir(data_dir);
     let missing = verify::missing_files(data_dir, which);
     if missing.is_empty() {
@@ -461,14 +474,16 @@ pub fn ensure_dataset(data_dir: &Path, which: DatasetId) -> Result<Ensured> {
             fetched: false,
         });
     }
-    eprintln!(
-        "{which}: {} of {} files missing in {} (first: {}); fetching it now (first use)",
-        missing.len(),
-        verify::checksums(which).len(),
-        dir.display(),
-        missing[0].display()
-    );
-    fetch(data_dir, which, &FetchOptions::default())?;
+    if let Some(p) = &opts.progress {
+        p.notice(&format!(
+            "{which}: {} of {} files missing in {} (first: {}); fetching it now (first use)",
+            missing.len(),
+            verify::checksums(which).len(),
+            dir.display(),
+            missing[0].display()
+        ));
+    }
+    fetch(data_dir, which, opts)?;
     Ok(Ensured { dir, fetched: true })
 }
 
@@ -510,7 +525,7 @@ mod tests {
             &dir.path().join("x"),
             &manual_instructions(DatasetId::Trajnet, Path::new("/d")),
             None,
-            true,
+            &FetchOptions::default(),
         )
         .unwrap_err()
         .to_string();

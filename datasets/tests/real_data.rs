@@ -337,10 +337,7 @@ fn fetch_keeps_present_files_and_ensure_sees_them() {
         &DatasetId::Trajnet.dir(tmp.path()),
     );
     // Every file is present and correct, so nothing is downloaded (this runs offline).
-    let opts = sswnp_datasets::fetch::FetchOptions {
-        quiet: true,
-        ..Default::default()
-    };
+    let opts = sswnp_datasets::fetch::FetchOptions::default();
     let r = sswnp_datasets::fetch::fetch(tmp.path(), DatasetId::Trajnet, &opts).unwrap();
     assert_eq!((r.downloaded, r.present), (0, 9));
     assert!(
@@ -349,7 +346,7 @@ fn fetch_keeps_present_files_and_ensure_sees_them() {
             .join(".download")
             .exists()
     );
-    let e = sswnp_datasets::ensure_dataset(tmp.path(), DatasetId::Trajnet).unwrap();
+    let e = sswnp_datasets::ensure_dataset(tmp.path(), DatasetId::Trajnet, &opts).unwrap();
     assert!(!e.fetched);
     assert_eq!(e.dir, DatasetId::Trajnet.dir(tmp.path()));
 }

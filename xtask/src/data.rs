@@ -153,7 +153,11 @@ pub fn run_with(cmd: DataCommand, out: &mut dyn Write) -> Result<()> {
             quiet,
         } => {
             let which = DatasetId::from(dataset);
-            let r = fetch::fetch(&dir.data_dir, which, &FetchOptions { force, quiet })
+            let opts = FetchOptions {
+                force,
+                progress: (!quiet).then(crate::progress::bars),
+            };
+            let r = fetch::fetch(&dir.data_dir, which, &opts)
                 .with_context(|| format!("fetching {which} into {}", dir.data_dir.display()))?;
             writeln!(
                 out,

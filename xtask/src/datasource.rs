@@ -274,7 +274,11 @@ fn hold_out_tail(mut v: Vec<Scene>, fraction: f64) -> (Vec<Scene>, Vec<Scene>) {
 }
 
 fn ensure(data_dir: &Path, id: DatasetId) -> Result<()> {
-    let ens = sswnp_datasets::ensure_dataset(data_dir, id)
+    let opts = sswnp_datasets::fetch::FetchOptions {
+        force: false,
+        progress: Some(crate::progress::bars()),
+    };
+    let ens = sswnp_datasets::ensure_dataset(data_dir, id, &opts)
         .with_context(|| format!("{} in {}", id.name(), data_dir.display()))?;
     if ens.fetched {
         eprintln!("fetched {} into {}", id.name(), ens.dir.display());

@@ -11,6 +11,7 @@ mod experiment;
 mod noise_env;
 mod paper;
 mod plot;
+mod progress;
 mod registry;
 mod report;
 mod reproduce;
@@ -77,6 +78,9 @@ enum Command {
         /// Keep at most TRAIN,VALID,TEST windows, evenly spaced (e.g. 256,64,64).
         #[arg(long, value_delimiter = ',', num_args = 3)]
         max_windows: Option<Vec<usize>>,
+        /// Exit abruptly after this epoch (to try `--resume` on a really interrupted run).
+        #[arg(long)]
+        kill_after_epoch: Option<usize>,
         #[command(flatten)]
         common: Common,
     },
@@ -235,6 +239,7 @@ fn main() -> Result<()> {
             seed,
             split,
             max_windows,
+            kill_after_epoch,
             common,
         } => {
             let mut exp = experiment::load(&config)?;
@@ -273,6 +278,7 @@ fn main() -> Result<()> {
                 device: &device,
                 label,
                 lines: false,
+                kill_after_epoch,
             })?;
             Ok(())
         }

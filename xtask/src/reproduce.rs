@@ -284,6 +284,7 @@ fn run_one(a: &Args, exp: &Experiment, dir: &Path, label: &str) -> Result<Outcom
         device: &a.device,
         label: label.into(),
         lines: true,
+        kill_after_epoch: None,
     });
     match r {
         Ok(_) => {

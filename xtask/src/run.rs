@@ -46,6 +46,8 @@ pub struct TrainArgs<'a> {
     pub label: String,
     /// Force one line per epoch even on a terminal (reproduce runs many trainings).
     pub lines: bool,
+    /// Exit the process right after this epoch's line, as an interruption would.
+    pub kill_after_epoch: Option<usize>,
 }
 
 /// Reads `summary.json` of a run directory, if the run has finished.
@@ -116,13 +118,19 @@ impl ModelVisitor for TrainVisit<'_> {
         let p = M::build(spec, data.shape, &ad)?;
         let model = exp.sswnp_config()?.init(p, data.shape.t_obs, &ad)?;
         let renderer: Option<Box<dyn burn::train::renderer::MetricsRenderer>> =
-            if std::io::stdout().is_terminal() && !a.lines {
+            if std::io::stdout().is_terminal() && !a.lines && a.kill_after_epoch.is_none() {
                 None
             } else {
-                Some(Box::new(EpochLogRenderer::new(
-                    Box::new(std::io::stdout()),
-                    a.label.clone(),
-                )))
+                let mut r = EpochLogRenderer::new(Box::new(std::io::stdout()), a.label.clone());
+                if let Some(n) = a.kill_after_epoch {
+                    r = r.with_epoch_hook(Box::new(move |epoch| {
+                        if epoch == n {
+                            eprintln!("--kill-after-epoch {n}: exiting now, as a kill would");
+                            std::process::exit(137);
+                        }
+                    }));
+                }
+                Some(Box::new(r))
             };
         let opts = FitOptions {
             dir: a.run_dir.to_path_buf(),

@@ -83,7 +83,7 @@ mod reference;
 pub use adjacency::{displacements, social_soft_attention};
 pub use error::SsagcnError;
 pub use eval::{EvalProtocol, EvalReport, evaluate};
-pub use gaussian::{BivariateGaussian, bivariate_nll};
+pub use gaussian::{BivariateGaussian, NllForm, bivariate_nll, bivariate_nll_log};
 pub use model::{Ssagcn, SsagcnConfig, SsagcnFeatures, integrate};
 pub use scene_attention::{
     SCENE_VECTOR_CHANNELS, SceneAttention, SceneAttentionConfig, SceneInput,

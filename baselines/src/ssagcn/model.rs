@@ -7,7 +7,7 @@ use sswnp::{Observed, Target};
 
 use super::adjacency::{displacements, social_soft_attention};
 use super::error::SsagcnError;
-use super::gaussian::{BivariateGaussian, bivariate_nll};
+use super::gaussian::{BivariateGaussian, NllForm, bivariate_nll, bivariate_nll_log};
 use super::scene_attention::{SceneAttentionConfig, SceneInput};
 use super::st_block::{BLOCK_CHANNELS, StBlock, StBlockConfig};
 use super::txp_cnn::{TxpCnn, TxpCnnConfig};
@@ -40,6 +40,9 @@ pub struct SsagcnConfig {
     /// by 64; the last, partial batch likewise). `None` (default): the mean over all scenes.
     #[config(default = "None")]
     pub batch_quirk: Option<usize>,
+    /// How the NLL is computed (see [`NllForm`]; deviation 10 of the module docs).
+    #[config(default = "NllForm::LogSpace")]
+    pub nll: NllForm,
 }
 
 impl SsagcnConfig {
@@ -86,6 +89,7 @@ impl SsagcnConfig {
             pred_len: self.pred_len,
             self_weight: self.self_weight,
             batch_quirk: self.batch_quirk,
+            nll: self.nll,
             scene_map: None,
         })
     }
@@ -102,6 +106,8 @@ pub struct Ssagcn {
     pred_len: usize,
     self_weight: f64,
     batch_quirk: Option<usize>,
+    #[module(skip)]
+    nll: NllForm,
     /// One scene map `[L·C]` used for every scene when set; zeros otherwise.
     #[module(skip)]
     scene_map: Option<Arc<Vec<f32>>>,
@@ -267,7 +273,11 @@ impl Ssagcn {
     /// Per-scene mean NLL over the existing (agent, frame) entries, `[S]`.
     pub fn scene_nll(&self, features: &SsagcnFeatures, target: &Target) -> Tensor<1> {
         let (disp, w) = Self::target_displacements(features, target);
-        let nll = bivariate_nll(&self.gaussian(features), disp);
+        let g = self.gaussian(features);
+        let nll = match self.nll {
+            NllForm::Density => bivariate_nll(&g, disp),
+            NllForm::LogSpace => bivariate_nll_log(&g, disp),
+        };
         let [s, _, _] = w.dims();
         let total = (nll * w.clone()).reshape([s as i32, -1]).sum_dim(1);
         let count = w.reshape([s as i32, -1]).sum_dim(1).clamp_min(1.0);

@@ -37,6 +37,22 @@ impl ScalarMetric {
             state: Default::default(),
         }
     }
+    /// `L_tp` of the clean view.
+    pub fn clean() -> Self {
+        Self {
+            kind: ScalarKind::Clean,
+            name: Arc::new("L_tp clean".into()),
+            state: Default::default(),
+        }
+    }
+    /// `L_tp` of the noisy view.
+    pub fn noisy() -> Self {
+        Self {
+            kind: ScalarKind::Noisy,
+            name: Arc::new("L_tp noisy".into()),
+            state: Default::default(),
+        }
+    }
 }
 
 impl Metric for ScalarMetric {

@@ -468,6 +468,8 @@ pub fn fit<P: Predictor>(
         .metric_valid_numeric(LossMetric::new())
         .metric_train_numeric(ScalarMetric::sup())
         .metric_train_numeric(ScalarMetric::ss())
+        .metric_train_numeric(ScalarMetric::clean())
+        .metric_train_numeric(ScalarMetric::noisy())
         .with_default_checkpointers()
         .with_application_logger(None)
         .with_interrupter(interrupter)

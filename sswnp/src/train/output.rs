@@ -13,6 +13,8 @@ pub struct SswnpOutput {
     pub loss: Tensor<1>,
     /// `L_sup`, `[1]`.
     pub sup: Tensor<1>,
+    /// `L_tp` of the clean view, `[1]`.
+    pub clean: Tensor<1>,
     /// `L_ss`, `[1]`.
     pub ss: Tensor<1>,
     /// Best-of-K errors of this batch, when samples were drawn.
@@ -27,6 +29,7 @@ impl ItemLazy for SswnpOutput {
         Ok(Self {
             loss: self.loss.without_autodiff(),
             sup: self.sup.without_autodiff(),
+            clean: self.clean.without_autodiff(),
             ss: self.ss.without_autodiff(),
             ..self
         })
@@ -42,8 +45,8 @@ impl Adaptor<LossInput> for SswnpOutput {
 /// Input of [`super::ScalarMetric`]: one named scalar of a step.
 #[derive(Clone, Debug)]
 pub struct ScalarInput {
-    /// `L_sup` and `L_ss` of the step.
-    pub values: [(ScalarKind, Tensor<1>); 2],
+    /// `L_sup`, `L_ss`, and the clean and noisy views' `L_tp` of the step.
+    pub values: [(ScalarKind, Tensor<1>); 4],
 }
 
 /// Which logged scalar a [`super::ScalarMetric`] reads.
@@ -53,6 +56,10 @@ pub enum ScalarKind {
     Sup,
     /// `L_ss`.
     Ss,
+    /// `L_tp` of the clean view.
+    Clean,
+    /// `L_tp` of the noisy view (`L_sup − L_tp(clean)`; zero without SC).
+    Noisy,
 }
 
 impl Adaptor<ScalarInput> for SswnpOutput {
@@ -61,6 +68,8 @@ impl Adaptor<ScalarInput> for SswnpOutput {
             values: [
                 (ScalarKind::Sup, self.sup.clone()),
                 (ScalarKind::Ss, self.ss.clone()),
+                (ScalarKind::Clean, self.clean.clone()),
+                (ScalarKind::Noisy, self.sup.clone() - self.clean.clone()),
             ],
         }
     }

@@ -29,6 +29,7 @@ pub struct EpochLogRenderer {
     epoch: usize,
     epochs: usize,
     label: String,
+    on_epoch: Option<Box<dyn FnMut(usize) + Send + Sync>>,
 }
 
 impl EpochLogRenderer {
@@ -43,7 +44,15 @@ impl EpochLogRenderer {
             epoch: 0,
             epochs: 0,
             label: label.into(),
+            on_epoch: None,
         }
+    }
+
+    /// Calls `hook` with the 1-based epoch after each epoch's line is written (e.g. to stop a
+    /// demo run at a known point).
+    pub fn with_epoch_hook(mut self, hook: Box<dyn FnMut(usize) + Send + Sync>) -> Self {
+        self.on_epoch = Some(hook);
+        self
     }
 
     fn record(&mut self, valid: bool, state: MetricState) {
@@ -145,6 +154,9 @@ impl TrainingProgressLogger for EpochLogRenderer {
                 Self::line(&self.valid)
             );
             let _ = self.out.flush();
+            if let Some(hook) = self.on_epoch.as_mut() {
+                hook(self.epoch);
+            }
             self.epoch += 1;
         }
     }

@@ -52,6 +52,7 @@ impl<P: Predictor> TrainStep for Sswnp<P> {
         let item = SswnpOutput {
             loss: losses.total,
             sup: losses.sup,
+            clean: losses.clean,
             ss: losses.ss,
             displacement: None,
             scenes,
@@ -117,6 +118,7 @@ impl<P: Predictor> InferenceStep for Sswnp<P> {
         SswnpOutput {
             loss: loss.clone(),
             sup: loss.clone(),
+            clean: loss.clone(),
             ss: loss.zeros_like(),
             displacement,
             scenes,

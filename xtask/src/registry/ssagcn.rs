@@ -18,11 +18,16 @@ use crate::report::EvalJson;
 pub struct SsagcnSpec {
     /// Reproduce the original's 63/64 batch-loss quirk (see `ssagcn::training`).
     pub batch_quirk: bool,
+    /// NLL numerics: `LogSpace` (default) or the original's `Density` form.
+    pub nll: ssagcn::NllForm,
 }
 
 impl Default for SsagcnSpec {
     fn default() -> Self {
-        Self { batch_quirk: true }
+        Self {
+            batch_quirk: true,
+            nll: ssagcn::NllForm::LogSpace,
+        }
     }
 }
 
@@ -43,6 +48,7 @@ impl Model for SsagcnModel {
             .with_obs_len(shape.t_obs)
             .with_pred_len(shape.t_pred)
             .with_batch_quirk(training(spec).model_batch_quirk())
+            .with_nll(spec.nll)
             .init(device)?)
     }
 
