@@ -7,11 +7,9 @@
 use std::path::Path;
 use std::sync::Arc;
 
-use burn::data::dataloader::batcher::Batcher;
+use burn::data::dataloader::DataLoader;
 use burn::prelude::*;
 use criterion::{Criterion, criterion_group, criterion_main};
-use sswnp::SceneBatcher;
-use sswnp_datasets::epoch_batches;
 use sswnp_datasets::eth_ucy::{self, EthSplit, EthUcyConfig, Part};
 
 fn benches(c: &mut Criterion) {
@@ -36,16 +34,13 @@ fn benches(c: &mut Criterion) {
             .scenes,
     );
     let device = Device::flex();
-    let batcher = SceneBatcher::default();
+    // The training loop's own loader: a fresh shuffle every epoch, batches padded on the device.
+    let loader = sswnp::train::EpochLoader::new(scenes.clone(), 64, 42, true, 0, &device);
     g.bench_function("eth_train_one_epoch_batches_64", |b| {
-        let mut epoch = 0;
         b.iter(|| {
-            epoch += 1;
             let mut n = 0;
-            for idx in epoch_batches(scenes.len(), 64, 42, epoch) {
-                let items = idx.iter().map(|&i| scenes[i].clone()).collect();
-                let batch = batcher.batch(items, &device);
-                n += batch.scenes();
+            for batch in loader.iter() {
+                n += batch.map(|b| b.scenes()).unwrap_or(0);
             }
             n
         })

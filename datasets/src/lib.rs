@@ -13,15 +13,14 @@
 //! Bad input is an error that names the file and line (or npy header field); nothing is skipped
 //! silently, and whatever a protocol drops on purpose is counted in a report ([`stats`]).
 //! [`verify`] checks files against the committed checksums, [`fetch`] downloads them, and
-//! [`fetch::ensure_dataset`] does so on first use. [`batch`] gives the deterministic epoch order
-//! and a burn `Dataset` view for [`sswnp::SceneBatcher`].
+//! [`fetch::ensure_dataset`] does so on first use. Batching and the epoch order are the core's
+//! (`sswnp::SceneBatcher`, `sswnp::train::EpochLoader`).
 //!
 //! Invariant: no adapter uses a value from after `t_obs` to build a scene's past (a property
 //! test checks it); where an upstream preparation does (AutoBots' neighbour ranking), the faithful
 //! variant is an explicit option.
 #![warn(missing_docs)]
 
-pub mod batch;
 pub mod data_dir;
 pub mod error;
 pub mod eth_ucy;
@@ -32,7 +31,6 @@ pub mod synthetic;
 pub mod trajnet;
 pub mod verify;
 
-pub use batch::{EpochScenes, epoch_batches, epoch_order};
 pub use data_dir::{DATA_DIR_ENV, DEFAULT_DATA_DIR, DatasetId, resolve_data_dir};
 pub use error::{DataError, LineError, Result};
 pub use fetch::{Ensured, ensure_dataset};
