@@ -26,6 +26,8 @@ use crate::run::{TrainArgs, TrainSummary, read_summary};
 pub struct Target {
     /// `reproduce <name>`.
     pub name: &'static str,
+    /// Folder of its tables under `results/` (targets of one benchmark share one).
+    pub results: &'static str,
     /// Dataset name (as in `paper::omega_lambda`).
     pub dataset: &'static str,
     /// Splits, in table order.
@@ -44,6 +46,7 @@ pub struct Target {
 pub const TARGETS: &[Target] = &[
     Target {
         name: "eth",
+        results: "eth",
         dataset: "eth-ucy",
         splits: &["eth", "hotel", "univ", "zara1", "zara2"],
         models: &["graph-tern", "ssagcn"],
@@ -62,6 +65,7 @@ pub const TARGETS: &[Target] = &[
     },
     Target {
         name: "eth-gru",
+        results: "eth",
         dataset: "eth-ucy",
         splits: &["eth", "hotel", "univ", "zara1", "zara2"],
         models: &["gru"],
@@ -80,6 +84,7 @@ pub const TARGETS: &[Target] = &[
     },
     Target {
         name: "nba",
+        results: "nba",
         dataset: "nba",
         splits: &["nba"],
         models: &[],
@@ -96,6 +101,7 @@ pub const TARGETS: &[Target] = &[
     },
     Target {
         name: "trajnet",
+        results: "trajnet",
         dataset: "trajnet",
         splits: &["real"],
         models: &[],
@@ -500,9 +506,9 @@ fn commit() -> String {
 fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
     let t = a.target;
     let out = if a.profile.quick {
-        a.out_dir.join(t.name).join("quick")
+        a.out_dir.join(t.results).join("quick")
     } else {
-        a.out_dir.join(t.name)
+        a.out_dir.join(t.results)
     };
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let sample = experiment(t, model, t.splits[0], "B", 0, &a.profile)?;
