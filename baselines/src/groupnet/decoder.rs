@@ -117,15 +117,54 @@ impl DecomposeBlockConfig {
     }
 }
 
+/// Repeats each row `s` times (agent-major).
+fn repeat_rows(x: Tensor<2>, s: usize) -> Tensor<2> {
+    if s == 1 {
+        return x;
+    }
+    let [a, d] = x.dims();
+    x.unsqueeze_dim::<3>(1).repeat_dim(1, s).reshape([a * s, d])
+}
+
+/// The first layer of a decoder MLP on `e = concat(past_feature, z, h)`, computed as
+/// `W_pf·pf` once per agent (repeated to its `s` rows) `+ W_z·z + W_h·h + b`: the same affine
+/// map with another summation order, without `s` copies of `W_pf·pf`.
+fn first_layer(mlp: &Mlp, pf_proj: Tensor<2>, z: Tensor<2>, h: Tensor<2>, s: usize) -> Tensor<2> {
+    let first = &mlp.layers[0];
+    let w = first.weight.val();
+    let [d_in, out] = w.dims();
+    let (dz, dh) = (z.dims()[1], h.dims()[1]);
+    let d_pf = d_in - dz - dh;
+    let wz = w.clone().slice([d_pf..d_pf + dz, 0..out]);
+    let wh = w.slice([d_pf + dz..d_in, 0..out]);
+    let mut x = repeat_rows(pf_proj, s) + z.matmul(wz) + h.matmul(wh);
+    if let Some(b) = &first.bias {
+        x = x + b.val().unsqueeze_dim::<2>(0);
+    }
+    x
+}
+
+/// `W_pf·pf` for the first layer of `mlp` (see [`first_layer`]).
+fn pf_projection(mlp: &Mlp, pf: Tensor<2>) -> Tensor<2> {
+    let w = mlp.layers[0].weight.val();
+    let [_, out] = w.dims();
+    let d_pf = pf.dims()[1];
+    pf.matmul(w.slice([0..d_pf, 0..out]))
+}
+
 impl DecomposeBlock {
     /// # Shapes
-    /// - `x_true`, `x_hat`: `[R, T_p, 2]`; `cond`: `[R, cond_dim]`
-    /// - returns `(x̂ [R, T_p, 2], ŷ [R, T_f, 2])`
+    /// - `x_true`, `x_hat`: `[R, T_p, 2]` with `R = A·s` rows, agent-major;
+    ///   `past_feature`: `[A, D]` (one row per agent); `z`: `[R, Z]`
+    /// - returns `(x̂ [R, T_p, 2], ŷ [R, T_f, 2])`; the conditioning vector is
+    ///   `c = concat(past_feature, z)` and the MLPs read `concat(c, h_gru)`.
     pub fn forward(
         &self,
         x_true: Tensor<3>,
         x_hat: Tensor<3>,
-        cond: Tensor<2>,
+        past_feature: Tensor<2>,
+        z: Tensor<2>,
+        s: usize,
     ) -> (Tensor<3>, Tensor<3>) {
         let [r, t, _] = x_true.dims();
         let d = x_true - x_hat;
@@ -138,12 +177,28 @@ impl DecomposeBlock {
         let windows = Tensor::stack::<4>(taps, 3).reshape([r, t, 2 * CONV_KERNEL]); // c·3 + k
         let embed = relu(self.conv_past.forward(windows)); // [R, T, 32]
         let state = self.encoder_past.last_state(embed); // [R, 96]
-        let e = Tensor::cat(vec![cond, state], 1);
+        let hx = first_layer(
+            &self.decoder_x,
+            pf_projection(&self.decoder_x, past_feature.clone()),
+            z.clone(),
+            state.clone(),
+            s,
+        );
+        let hy = first_layer(
+            &self.decoder_y,
+            pf_projection(&self.decoder_y, past_feature),
+            z,
+            state,
+            s,
+        );
         let xh = self
             .decoder_x
-            .forward(e.clone())
+            .forward_after_first(hx)
             .reshape([r, self.past_len, 2]);
-        let yh = self.decoder_y.forward(e).reshape([r, self.future_len, 2]);
+        let yh = self
+            .decoder_y
+            .forward_after_first(hy)
+            .reshape([r, self.future_len, 2]);
         (xh, yh)
     }
 }
@@ -183,15 +238,18 @@ impl DecoderConfig {
 }
 
 impl Decoder {
-    /// Decodes one row per (agent, sample).
+    /// Decodes `s` rows per agent.
     ///
     /// # Shapes
-    /// - `cond`: `[R, cond_dim]` = `concat(past_feature, z)`; `x_true`: `[R, T_p, 2]` (the
-    ///   absolute observed past); `anchor`: `[R, 1, 2]`
-    /// - returns `(prediction [R, T_f, 2] absolute, reconstruction [R, T_p, 2])`
+    /// - `past_feature`: `[A, D]`; `z`: `[A·s, Z]` agent-major (the conditioning vector of row
+    ///   `a·s + j` is `concat(past_feature[a], z[a·s + j])`); `x_true`: `[A·s, T_p, 2]` (the
+    ///   absolute observed past); `anchor`: `[A·s, 1, 2]`
+    /// - returns `(prediction [A·s, T_f, 2] absolute, reconstruction [A·s, T_p, 2])`
     pub fn forward(
         &self,
-        cond: Tensor<2>,
+        past_feature: Tensor<2>,
+        z: Tensor<2>,
+        s: usize,
         x_true: Tensor<3>,
         anchor: Tensor<3>,
     ) -> (Tensor<3>, Tensor<3>) {
@@ -199,7 +257,7 @@ impl Decoder {
         let mut pred: Option<Tensor<3>> = None;
         let mut rec: Option<Tensor<3>> = None;
         for block in &self.decompose {
-            let (xh, yh) = block.forward(x_true.clone(), x_hat, cond.clone());
+            let (xh, yh) = block.forward(x_true.clone(), x_hat, past_feature.clone(), z.clone(), s);
             x_hat = xh.clone();
             pred = Some(match pred {
                 None => yh,

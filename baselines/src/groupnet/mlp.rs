@@ -57,6 +57,20 @@ impl Mlp {
     }
 }
 
+impl Mlp {
+    /// The layers after the first, applied to the first layer's (pre-activation) output.
+    ///
+    /// # Shapes
+    /// - `h1`: `[..., hidden[0]]` → `[..., d_output]`
+    pub fn forward_after_first<const D: usize>(&self, h1: Tensor<D>) -> Tensor<D> {
+        let mut x = h1;
+        for l in &self.layers[1..] {
+            x = l.forward(relu(x));
+        }
+        x
+    }
+}
+
 /// A Linear layer with weights from `init` and a zero bias (the original's
 /// `nn.init.zeros_(bias)` / `constant_(bias, 0)`).
 pub fn linear_zero_bias(d_in: usize, d_out: usize, init: Initializer, device: &Device) -> Linear {

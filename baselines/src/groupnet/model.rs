@@ -281,9 +281,10 @@ impl GroupNet {
         z: Tensor<2>,
         s: usize,
     ) -> (Tensor<3>, Tensor<3>) {
-        let cond = Tensor::cat(vec![Self::repeat2(f.past_feature.clone(), s), z], 1);
         self.decoder.forward(
-            cond,
+            f.past_feature.clone(),
+            z,
+            s,
             Self::repeat3(f.past.clone(), s),
             Self::repeat3(f.anchor.clone(), s),
         )
