@@ -30,7 +30,9 @@
 //! 2. **Attention MLP split.** The first layer of `attention_mlp` (128 → 32) is applied as
 //!    `W_u·u_i + W_s·s_e + b` instead of on the materialised `[B, E, N, 128]` concatenation;
 //!    the same affine map, another summation order (differences ~1e-7).
-//! 3. **Conv1d as a windowed Linear.** `conv_past` (2 → 32, kernel 3, padding 1) is a Linear
+//! 3. **Decoder first layers split the same way**: `W_pf·past_feature` is computed once per
+//!    agent and repeated to its 20 rows, plus `W_z·z + W_h·h_gru + b` per row.
+//!    **Conv1d as a windowed Linear.** `conv_past` (2 → 32, kernel 3, padding 1) is a Linear
 //!    on the zero-padded 3-step windows; the weights are the PyTorch kernel flattened.
 //! 4. **GRU in PyTorch's stacked layout** ([`decoder::StackedGru`]) rather than Burn's
 //!    three-gate `Gru`, with the same equations; this keeps `weight_ih_l0`'s Kaiming-normal
