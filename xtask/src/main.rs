@@ -194,6 +194,9 @@ struct ReproduceCmd {
     /// Evaluation repeats (protocols that average repeats).
     #[arg(long)]
     repeats: Option<usize>,
+    /// Clip the gradient norm, for B and B+SSWNP alike (a change of the original's recipe).
+    #[arg(long)]
+    grad_clip_norm: Option<f32>,
     /// Models, comma-separated (default: all of the target's).
     #[arg(long, value_delimiter = ',')]
     models: Vec<String>,
@@ -353,6 +356,7 @@ fn main() -> Result<()> {
                     patience: r.patience,
                     repeats: r.repeats,
                     skip_non_finite: r.skip_non_finite,
+                    grad_clip_norm: r.grad_clip_norm,
                 },
                 data_dir: r.common.data_dir,
                 out_dir: r.out_dir,

@@ -40,7 +40,11 @@ pub struct Target {
     pub paper: fn(model: &str, split: &str) -> Option<PaperRow>,
     /// Window cap of the quick profile.
     pub quick_windows: WindowCap,
+    /// Per-model notes for the table header (what was found about a model's training).
+    pub notes: &'static [(&'static str, &'static str)],
 }
+
+const SSAGCN_NOTE: &str = "SSAGCN's NLL is computed in log space (|ρ| ≤ 1−1e-6, bounded residuals; equal to the original's density form wherever that is finite). With the original's density form, B+SSWNP (eth, seed 0, SGD 0.01) went NaN in the clean L_tp at epoch 5, and so did B at lr 0.02; in log space neither goes NaN, but both collapse to the NLL cap (B at lr 0.02 from epoch 3, B+SSWNP at lr 0.01 from epoch 18) while B at lr 0.01 keeps improving: at ω = 0.01 the noisy view's L_tp equals the clean one, so the summed L_sup doubles SGD's step. See results/eth/ssagcn-divergence.md";
 
 /// Every reproduce target.
 pub const TARGETS: &[Target] = &[
@@ -62,6 +66,7 @@ pub const TARGETS: &[Target] = &[
             valid: 32,
             test: 32,
         },
+        notes: &[("ssagcn", SSAGCN_NOTE)],
     },
     Target {
         name: "eth-gru",
@@ -81,6 +86,7 @@ pub const TARGETS: &[Target] = &[
             valid: 64,
             test: 64,
         },
+        notes: &[],
     },
     Target {
         name: "nba",
@@ -98,6 +104,7 @@ pub const TARGETS: &[Target] = &[
             valid: 64,
             test: 64,
         },
+        notes: &[],
     },
     Target {
         name: "trajnet",
@@ -117,6 +124,7 @@ pub const TARGETS: &[Target] = &[
             valid: 64,
             test: 64,
         },
+        notes: &[],
     },
 ];
 
@@ -148,6 +156,8 @@ pub struct Profile {
     pub repeats: Option<usize>,
     /// Skip non-finite steps instead of stopping (counted in every table).
     pub skip_non_finite: bool,
+    /// Clip the gradient norm of both variants (None: the original's, usually no clipping).
+    pub grad_clip_norm: Option<f32>,
 }
 
 impl Profile {
@@ -171,6 +181,12 @@ impl Profile {
                 t.push('-');
             }
             t += "skipnan";
+        }
+        if let Some(c) = self.grad_clip_norm {
+            if !t.is_empty() {
+                t.push('-');
+            }
+            t += &format!("clip{c}");
         }
         if t.is_empty() { "full".into() } else { t }
     }
@@ -245,6 +261,9 @@ pub fn experiment(
     }
     if p.skip_non_finite {
         training.non_finite = sswnp::train::NonFinitePolicy::Skip;
+    }
+    if p.grad_clip_norm.is_some() {
+        training.grad_clip_norm = p.grad_clip_norm;
     }
     if p.repeats.is_some() {
         exp.eval.repeats = p.repeats;
@@ -528,8 +547,12 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
     )?;
     writeln!(
         md,
-        "- training: {} epochs max, early stopping: {}, non-finite steps: {:?}; the same for B and B+SSWNP",
+        "- training: {} epochs max, gradient clipping: {}, early stopping: {}, non-finite steps: {:?}; the same for B and B+SSWNP",
         training.epochs,
+        training
+            .grad_clip_norm
+            .map(|c| format!("norm {c}"))
+            .unwrap_or_else(|| "none".into()),
         training
             .early_stopping_patience
             .map(|p| format!("after {p} epochs without a lower validation loss"))
@@ -557,6 +580,9 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
         md,
         "- paper: `shared/design/paper-tables.md` (the SSWNP paper); RD = relative difference of B+SSWNP against B (negative: SSWNP lower = better)"
     )?;
+    for (_, note) in t.notes.iter().filter(|(m, _)| *m == model) {
+        writeln!(md, "- {note}")?;
+    }
     writeln!(
         md,
         "- cells: mean ± std over seeds; paired S − B: per-seed differences, mean ± std; † a run diverged (its numbers are left out, see the list below); ‡ steps skipped on non-finite values"
@@ -713,6 +739,9 @@ fn profile_flags(p: &Profile) -> String {
     }
     if p.skip_non_finite {
         s += " --skip-non-finite";
+    }
+    if let Some(c) = p.grad_clip_norm {
+        s += &format!(" --grad-clip-norm {c}");
     }
     if let Some(r) = p.repeats {
         s += &format!(" --repeats {r}");
