@@ -167,6 +167,13 @@ struct EvalCmd {
     /// decoder (JSON lines, format in sswnp::eval) to this file.
     #[arg(long)]
     save_predictions: Option<PathBuf>,
+    /// With --run-dir: a second run directory (e.g. B+SSWNP beside B) evaluated the same way;
+    /// with several --test-noise levels, writes a robustness curve PNG (see --plot).
+    #[arg(long, requires = "run_dir")]
+    compare: Option<PathBuf>,
+    /// With --compare: where the robustness curve goes (default: COMPARE/robustness.png).
+    #[arg(long, requires = "compare")]
+    plot: Option<PathBuf>,
     #[command(flatten)]
     common: Common,
 }
@@ -223,6 +230,12 @@ enum PlotCommand {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+}
+
+fn args_label(dir: Option<&std::path::Path>) -> String {
+    dir.and_then(|d| d.file_name())
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "run".into())
 }
 
 fn main() -> Result<()> {
@@ -287,7 +300,7 @@ fn main() -> Result<()> {
         }
         Command::Eval(e) => {
             let (_, device) = device::resolve(e.common.device.as_deref())?;
-            let source = match (e.run_dir, e.checkpoint) {
+            let source = match (e.run_dir.clone(), e.checkpoint) {
                 (Some(dir), None) => run::EvalSource::Run(dir),
                 (None, Some(checkpoint)) => run::EvalSource::Checkpoint {
                     model: e.model.expect("clap requires --model"),
@@ -314,10 +327,34 @@ fn main() -> Result<()> {
                 save_predictions: e.save_predictions,
                 data_dir: e.common.data_dir,
             };
-            for r in run::eval(&args, &device)? {
+            let mut results = vec![run::eval(&args, &device)?];
+            if let Some(other) = &e.compare {
+                let b = run::EvalArgs {
+                    source: run::EvalSource::Run(other.clone()),
+                    save_predictions: None,
+                    ..args
+                };
+                results.push(run::eval(&b, &device)?);
+            }
+            for r in results.iter().flatten() {
                 match e.format {
-                    Format::Json => println!("{}", serde_json::to_string(&r)?),
+                    Format::Json => println!("{}", serde_json::to_string(r)?),
                     Format::Table => println!("{}", r.table()),
+                }
+            }
+            if let (Some(other), [a, b]) = (&e.compare, results.as_slice()) {
+                let names = [
+                    args_label(e.run_dir.as_deref()),
+                    args_label(Some(other.as_path())),
+                ];
+                println!("{}", run::robustness_table(&names, a, b));
+                if a.len() > 1 {
+                    let out = e
+                        .plot
+                        .clone()
+                        .unwrap_or_else(|| other.join("robustness.png"));
+                    run::robustness_plot(&out, &names, a, b)?;
+                    println!("wrote {}", out.display());
                 }
             }
             Ok(())

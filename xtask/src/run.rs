@@ -399,3 +399,67 @@ fn save_predictions<P: sswnp::Predictor>(
 pub fn parse_reduction(s: &str) -> Result<sswnp::metrics::MinReduction, String> {
     s.parse()
 }
+
+/// One row per test-noise level: both runs' minADE/minFDE and their relative difference.
+pub fn robustness_table(names: &[String; 2], a: &[EvalJson], b: &[EvalJson]) -> String {
+    let mut s = format!(
+        "{:<11} {:>12} {:>12} {:>12} {:>12} {:>9} {:>9}\n",
+        "test noise",
+        format!("{} ADE", names[0]),
+        format!("{} FDE", names[0]),
+        format!("{} ADE", names[1]),
+        format!("{} FDE", names[1]),
+        "RD ADE",
+        "RD FDE"
+    );
+    for (x, y) in a.iter().zip(b) {
+        s += &format!(
+            "{:<11} {:>12.4} {:>12.4} {:>12.4} {:>12.4} {:>8.1}% {:>8.1}%\n",
+            x.test_noise,
+            x.min_ade,
+            x.min_fde,
+            y.min_ade,
+            y.min_fde,
+            crate::paper::rel_pct(y.min_ade, x.min_ade),
+            crate::paper::rel_pct(y.min_fde, x.min_fde)
+        );
+    }
+    s
+}
+
+/// minADE and minFDE against the test-noise level, for both runs.
+pub fn robustness_plot(
+    out: &Path,
+    names: &[String; 2],
+    a: &[EvalJson],
+    b: &[EvalJson],
+) -> Result<()> {
+    let series = |r: &[EvalJson], name: &str, color: usize| {
+        [
+            crate::plot::Series {
+                label: format!("{name} minADE"),
+                color,
+                points: r.iter().map(|e| (e.test_noise, e.min_ade)).collect(),
+            },
+            crate::plot::Series {
+                label: format!("{name} minFDE"),
+                color: color + 2,
+                points: r.iter().map(|e| (e.test_noise, e.min_fde)).collect(),
+            },
+        ]
+    };
+    let mut all = Vec::new();
+    all.extend(series(a, &names[0], 0));
+    all.extend(series(b, &names[1], 1));
+    let first = &a[0];
+    crate::plot::lines(
+        out,
+        &format!(
+            "{} on {}: error against test-time noise",
+            first.model, first.split
+        ),
+        "test noise std (data units)",
+        "best-of-K error",
+        &all,
+    )
+}
