@@ -346,8 +346,20 @@ pub fn load(spec: &DataSpec, data_dir: &Path) -> Result<Splits> {
                     load_socialvae(data_dir, part, &cfg)
                 }
             };
-            let train = load(NbaPart::Train)?;
-            let test = load(NbaPart::Test)?;
+            // The SocialVAE stand-in is resampled to GroupNet's grid (5 + 10 steps at 0.4 s,
+            // 11 agents), so that models and horizons are the same as on GroupNet's arrays.
+            let on_grid = |mut l: sswnp_datasets::nba::NbaLoaded| {
+                if !use_groupnet {
+                    l.scenes = l
+                        .scenes
+                        .iter()
+                        .filter_map(sswnp_datasets::nba::socialvae_on_groupnet_grid)
+                        .collect();
+                }
+                l
+            };
+            let train = on_grid(load(NbaPart::Train)?);
+            let test = on_grid(load(NbaPart::Test)?);
             let (tr, va) = hold_out_tail(train.scenes, n.valid_fraction);
             let shape = shape_of(&test.scenes, "nba")?;
             Splits {
@@ -355,7 +367,11 @@ pub fn load(spec: &DataSpec, data_dir: &Path) -> Result<Splits> {
                 valid: cap(va, n.max_windows, |c| c.valid),
                 test: cap(test.scenes, n.max_windows, |c| c.test),
                 shape,
-                source: train.source.to_string(),
+                source: if use_groupnet {
+                    train.source.to_string()
+                } else {
+                    format!("{} resampled to 5 + 10 steps at 0.4 s", train.source)
+                },
             }
         }
         DataSpec::Trajnet(t) => {
