@@ -93,7 +93,7 @@ pub const TARGETS: &[Target] = &[
         results: "nba",
         dataset: "nba",
         splits: &["nba"],
-        models: &[],
+        models: &["groupnet"],
         data: |_| DataSpec::Nba(NbaSpec::default()),
         paper: |_, _| {
             let (_, row) = paper::nba_main()[3];
