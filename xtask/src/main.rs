@@ -16,6 +16,7 @@ mod registry;
 mod report;
 mod reproduce;
 mod run;
+mod sweep;
 
 use std::path::PathBuf;
 
@@ -106,6 +107,30 @@ enum Command {
     /// Reproduce a paper table: train B and B+SSWNP per split and seed, evaluate, write
     /// results/<target>/<model>.{md,csv} beside the paper's numbers.
     Reproduce(ReproduceCmd),
+    /// A grid over ω and λ (and seeds) for one config, selected on validation minADE; writes
+    /// RUN_DIR/sweep.{md,csv,png}. Resumable.
+    Sweep {
+        /// Experiment config (RON).
+        #[arg(long)]
+        config: PathBuf,
+        /// ω values, comma-separated.
+        #[arg(long, value_delimiter = ',', required = true)]
+        omega: Vec<f64>,
+        /// λ values, comma-separated.
+        #[arg(long, value_delimiter = ',', required = true)]
+        lambda: Vec<f64>,
+        /// Seeds 0..N per grid point.
+        #[arg(long, default_value_t = 1)]
+        seeds: u64,
+        /// Override the number of epochs.
+        #[arg(long)]
+        epochs: Option<usize>,
+        /// Where the grid's run directories and the table go (default: runs/<name>-sweep).
+        #[arg(long)]
+        run_dir: Option<PathBuf>,
+        #[command(flatten)]
+        common: Common,
+    },
     /// Data sets: fetch, verify, statistics.
     Data {
         #[command(subcommand)]
@@ -400,6 +425,27 @@ fn main() -> Result<()> {
                 runs_dir: r.runs_dir,
                 device,
                 device_name,
+            })
+        }
+        Command::Sweep {
+            config,
+            omega,
+            lambda,
+            seeds,
+            epochs,
+            run_dir,
+            common,
+        } => {
+            let (_, device) = device::resolve(common.device.as_deref())?;
+            sweep::run(sweep::Args {
+                config,
+                omegas: omega,
+                lambdas: lambda,
+                seeds,
+                epochs,
+                run_dir,
+                data_dir: common.data_dir,
+                device,
             })
         }
         Command::Data { cmd } => data::run(cmd),
