@@ -63,6 +63,16 @@
 //! 9. **Noisy view target.** For SSWNP the noisy view's loss uses the clean future
 //!    displacements, whose first element is relative to the *clean* last observed point
 //!    (spec §6); [`Ssagcn`]'s `encode_views` keeps that anchor.
+//! 10. **NLL in log space** ([`NllForm::LogSpace`], the default). The original computes the
+//!    bivariate density, floors it at 1e-20 and takes `−log`. In f32 that form divides by
+//!    `1 − ρ² = 0` once `tanh` saturates and differentiates a ratio of underflowing numbers near
+//!    the floor; trained with SGD at twice the original step (B at lr 0.02, or B+SSWNP at lr
+//!    0.01, whose two near-identical views double the gradient) it went NaN in the clean view's
+//!    loss at epoch 5 on eth. The same objective in log space with `|ρ| ≤ 1 − 1e-6`, capped at
+//!    `−log 1e-20` as the original's floor and with bounded residuals where the cap applies,
+//!    equals the density form wherever that is finite and never goes NaN; B trained with it is
+//!    also steadier (eth seed 0, 20 epochs: test 0.773/1.602 against 0.928/1.871). The
+//!    experiments: `results/eth/ssagcn-divergence.md`. `nll: Density` restores the original.
 
 pub mod adjacency;
 mod error;
