@@ -77,7 +77,7 @@ enum Command {
         #[arg(long)]
         split: Option<String>,
         /// Keep at most TRAIN,VALID,TEST windows, evenly spaced (e.g. 256,64,64).
-        #[arg(long, value_delimiter = ',', num_args = 3)]
+        #[arg(long, value_delimiter = ',')]
         max_windows: Option<Vec<usize>>,
         /// Exit abruptly after this epoch (to try `--resume` on a really interrupted run).
         #[arg(long)]
@@ -296,6 +296,9 @@ fn main() -> Result<()> {
                 exp.data.set_split(s)?;
             }
             if let Some(w) = max_windows {
+                if w.len() != 3 || w.contains(&0) {
+                    bail!("--max-windows: give TRAIN,VALID,TEST, three positive counts (e.g. 256,64,64)");
+                }
                 exp.data.set_max_windows(Some(datasource::WindowCap {
                     train: w[0],
                     valid: w[1],
