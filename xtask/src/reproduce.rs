@@ -713,8 +713,13 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
             writeln!(md, "- {n}")?;
         }
     }
-    let md_path = out.join(format!("{model}.md"));
-    let csv_path = out.join(format!("{model}.csv"));
+    // One file per profile: a table of one recipe never replaces another's.
+    let stem = match a.profile.tag().as_str() {
+        "full" | "quick" => model.to_string(),
+        tag => format!("{model}-{tag}"),
+    };
+    let md_path = out.join(format!("{stem}.md"));
+    let csv_path = out.join(format!("{stem}.csv"));
     // Beside and renamed, so a crash never truncates an earlier complete table.
     for (path, text) in [(&md_path, &md), (&csv_path, &csv)] {
         let tmp = path.with_extension("partial");
@@ -778,7 +783,7 @@ fn plot_valid_curves(a: &Args, model: &str, split: &str, out: &Path) -> Result<(
         return Ok(());
     }
     crate::plot::lines(
-        &out.join(format!("{model}-{split}-valid.png")),
+        &out.join(format!("{model}-{}-{split}-valid.png", a.profile.tag())),
         &format!("{model} on {split}: validation loss (B blue, B+SSWNP red)"),
         "epoch",
         "validation L_tp",
