@@ -104,6 +104,34 @@ pub struct NbaSpec {
     pub max_windows: Option<WindowCap>,
 }
 
+/// What a table says about the NBA stand-in data.
+pub const NBA_STANDIN: &str = "the SocialVAE rebound scenes as a stand-in (GroupNet's `train.npy`/`test.npy` are absent): real SportVU games but another preprocessing, resampled to GroupNet's 5 + 10 steps at 0.4 s, 11-agent windows with stride one frame, players by id, 10 % of the training scenes held out as validation; NOT comparable with the paper";
+/// What a table says about GroupNet's arrays.
+pub const NBA_GROUPNET: &str = "GroupNet's `train.npy`/`test.npy` (what the paper used: train[:32500], test[:12500]), the last 10 % of the training scenes held out as validation (the original has none)";
+
+impl NbaSpec {
+    /// Whether these settings read GroupNet's arrays in `data_dir` (else the SocialVAE
+    /// stand-in). `Auto` takes the full arrays when present; the 10 + 10 subset is for parity
+    /// tests, too small to train on.
+    pub fn uses_groupnet(&self, data_dir: &Path) -> bool {
+        match self.source {
+            NbaSource::Groupnet => true,
+            NbaSource::Socialvae => false,
+            NbaSource::Auto => sswnp_datasets::nba::GroupnetFiles::find(data_dir)
+                .is_some_and(|g| g.label == "groupnet"),
+        }
+    }
+
+    /// [`NBA_GROUPNET`] or [`NBA_STANDIN`] for `data_dir`.
+    pub fn describe(&self, data_dir: &Path) -> &'static str {
+        if self.uses_groupnet(data_dir) {
+            NBA_GROUPNET
+        } else {
+            NBA_STANDIN
+        }
+    }
+}
+
 impl Default for NbaSpec {
     fn default() -> Self {
         Self {
@@ -332,13 +360,7 @@ pub fn load(spec: &DataSpec, data_dir: &Path) -> Result<Splits> {
                 units: NbaUnits::GroupnetMetres,
                 ..NbaConfig::default()
             };
-            let groupnet = sswnp_datasets::nba::GroupnetFiles::find(data_dir);
-            let use_groupnet = match n.source {
-                NbaSource::Groupnet => true,
-                NbaSource::Socialvae => false,
-                // The 10+10 subset is for parity tests, too small to train on.
-                NbaSource::Auto => groupnet.as_ref().is_some_and(|g| g.label == "groupnet"),
-            };
+            let use_groupnet = n.uses_groupnet(data_dir);
             let load = |part| {
                 if use_groupnet {
                     load_groupnet(data_dir, part, &cfg)

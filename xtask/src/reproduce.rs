@@ -532,6 +532,10 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let sample = experiment(t, model, t.splits[0], "B", 0, &a.profile)?;
     let training = sample.training();
+    let data_line = match &sample.data {
+        DataSpec::Nba(n) => Some(n.describe(&a.data_dir)),
+        _ => None,
+    };
     let mut md = String::new();
     writeln!(md, "# {model} on {}: baseline (B) vs B+SSWNP", t.dataset)?;
     writeln!(md)?;
@@ -545,6 +549,9 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
             ""
         }
     )?;
+    if let Some(d) = data_line {
+        writeln!(md, "- data: {d}")?;
+    }
     writeln!(
         md,
         "- training: {} epochs max, gradient clipping: {}, early stopping: {}, non-finite steps: {:?}; the same for B and B+SSWNP",
