@@ -55,7 +55,12 @@
 //!       views summed (`sswnp::LossReduction::Mean`), all 11 agents noised and scored, the
 //!       ball included; the noise is added to positions only, velocities are recomputed.
 //!    5. The noisy view's decoder anchor is a setting, [`GroupNetConfig::noisy_anchor`]:
-//!       `Noisy` (`x̃_4`, the literal reading and the default) or `Clean` (`x_4`).
+//!       `Noisy` (`x̃_4`, the literal reading and the default) or `Clean` (`x_4`). A brief
+//!       comparison on the SocialVAE stand-in (192 training windows, 16 Adam steps at 1e-3,
+//!       batch 12, ω 0.05, λ 0.01, seed 3; validation 128 held-out windows, 1408 agents,
+//!       minADE/minFDE₂₀ at 4.0 s) gave 0.684/1.137 (noisy) and 0.685/1.152 (clean): no
+//!       difference at that training length, so the literal reading stays the default; the
+//!       question needs trained models.
 //!    6. Both views share one past-encoder pass of `2B` scenes (the encoder treats scenes
 //!       independently; the Gumbel draws are then one `2B` draw instead of two `B` draws).
 //! 9. The scenes must have exactly 11 agents (10 players + ball) and no missing points; masks
