@@ -4,6 +4,11 @@
 #[allow(dead_code)]
 mod data;
 
+// `data.rs` draws its progress bars through `crate::progress`.
+#[path = "../src/progress.rs"]
+#[allow(dead_code)]
+mod progress;
+
 #[path = "../../datasets/tests/common/mod.rs"]
 mod common;
 
