@@ -297,7 +297,9 @@ fn main() -> Result<()> {
             }
             if let Some(w) = max_windows {
                 if w.len() != 3 || w.contains(&0) {
-                    bail!("--max-windows: give TRAIN,VALID,TEST, three positive counts (e.g. 256,64,64)");
+                    bail!(
+                        "--max-windows: give TRAIN,VALID,TEST, three positive counts (e.g. 256,64,64)"
+                    );
                 }
                 exp.data.set_max_windows(Some(datasource::WindowCap {
                     train: w[0],

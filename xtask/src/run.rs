@@ -33,6 +33,9 @@ pub struct TrainSummary {
     /// Mean wall time of one epoch in this process (s).
     #[serde(default)]
     pub epoch_s: f64,
+    /// Where the scenes came from (e.g. `eth-ucy/zara1`, `socialvae-rebound`).
+    #[serde(default)]
+    pub data: String,
 }
 
 /// Options of one `train`.
@@ -83,6 +86,7 @@ pub fn train(a: TrainArgs<'_>) -> Result<TrainSummary> {
     )?;
     let data = datasource::load(&exp.data, a.data_dir)?;
     tracing::info!(
+        model = exp.model.name(),
         train = data.train.len(),
         valid = data.valid.len(),
         test = data.test.len(),
@@ -112,6 +116,7 @@ impl ModelVisitor for TrainVisit<'_> {
     type Output = Result<TrainSummary>;
     fn visit<M: Model>(self, spec: &M::Spec) -> Result<TrainSummary> {
         let TrainVisit { exp, data, a } = self;
+        let source = data.source.clone();
         let training = exp.training();
         let ad = a.device.clone().autodiff();
         ad.seed(training.seed);
@@ -161,6 +166,7 @@ impl ModelVisitor for TrainVisit<'_> {
                     test: None,
                     wall_s: train_s,
                     epoch_s: 0.0,
+                    data: source,
                 };
                 write_atomic(
                     &a.run_dir.join("summary.json"),
@@ -183,6 +189,7 @@ impl ModelVisitor for TrainVisit<'_> {
             test: Some(test.clone()),
             wall_s: start.elapsed().as_secs_f64(),
             epoch_s: train_s / epochs_here as f64,
+            data: source,
         };
         write_atomic(
             &a.run_dir.join("summary.json"),

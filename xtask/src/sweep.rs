@@ -31,7 +31,6 @@ pub struct Args {
 struct Point {
     omega: Option<f64>,
     lambda: Option<f64>,
-    seed: u64,
     valid: EvalJson,
     test: EvalJson,
 }
@@ -127,7 +126,6 @@ pub fn run(a: Args) -> Result<()> {
             points.push(Point {
                 omega,
                 lambda,
-                seed,
                 valid,
                 test,
             });

@@ -6,8 +6,11 @@
 //!   dims, with infinite `deg^{-1/2}` set to 0 (the Social-STGCNN / Graph-TERN convention).
 //! - [`displacement::rel_from_abs`]: per-step displacements inside a window, first step 0
 //!   (the Social-GAN loader convention), and [`displacement::future_rel`] for the target part.
+//! - [`draws::Draws`]: the source of a model's random tensors, [`draws::DeviceDraws`] on the
+//!   device RNG (Graph-TERN and GroupNet add their own test streams).
 //!
 //! Keep additions small and documented; a helper that only one port uses belongs in that port.
 
 pub mod displacement;
+pub mod draws;
 pub mod graph;

@@ -7,28 +7,8 @@
 //! process, so tests that ran in parallel and re-seeded it would disturb each other.
 
 use burn::prelude::*;
-use burn::tensor::Distribution;
 
-/// A source of uniform `[0, 1)` and standard normal tensors.
-pub trait Draws {
-    /// `U[0, 1)` of `shape`.
-    fn uniform<const D: usize>(&mut self, shape: [usize; D], device: &Device) -> Tensor<D>;
-    /// `N(0, 1)` of `shape`.
-    fn normal<const D: usize>(&mut self, shape: [usize; D], device: &Device) -> Tensor<D>;
-}
-
-/// Burn's device RNG (`Tensor::random`): reproducible when the device was seeded.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct DeviceDraws;
-
-impl Draws for DeviceDraws {
-    fn uniform<const D: usize>(&mut self, shape: [usize; D], device: &Device) -> Tensor<D> {
-        Tensor::random(shape, Distribution::Uniform(0.0, 1.0), device)
-    }
-    fn normal<const D: usize>(&mut self, shape: [usize; D], device: &Device) -> Tensor<D> {
-        Tensor::random(shape, Distribution::Normal(0.0, 1.0), device)
-    }
-}
+pub use crate::common::draws::{DeviceDraws, Draws};
 
 /// A SplitMix64 stream on the host, independent of any global state.
 #[derive(Clone, Debug)]

@@ -14,28 +14,8 @@
 use std::collections::VecDeque;
 
 use burn::prelude::*;
-use burn::tensor::Distribution;
 
-/// A source of uniform `[0, 1)` and standard normal tensors.
-pub trait Draws {
-    /// `U[0, 1)` of `shape`.
-    fn uniform<const D: usize>(&mut self, shape: [usize; D], device: &Device) -> Tensor<D>;
-    /// `N(0, 1)` of `shape`.
-    fn normal<const D: usize>(&mut self, shape: [usize; D], device: &Device) -> Tensor<D>;
-}
-
-/// Burn's device RNG (`Tensor::random`): reproducible when the device was seeded.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct DeviceDraws;
-
-impl Draws for DeviceDraws {
-    fn uniform<const D: usize>(&mut self, shape: [usize; D], device: &Device) -> Tensor<D> {
-        Tensor::random(shape, Distribution::Uniform(0.0, 1.0), device)
-    }
-    fn normal<const D: usize>(&mut self, shape: [usize; D], device: &Device) -> Tensor<D> {
-        Tensor::random(shape, Distribution::Normal(0.0, 1.0), device)
-    }
-}
+pub use crate::common::draws::{DeviceDraws, Draws};
 
 /// Numbers fixed in advance, handed out in call order (one queue for uniforms, one for
 /// normals). A request whose shape differs from the next queued tensor panics: it means the
