@@ -216,3 +216,17 @@ pub(crate) fn line_err(path: &std::path::Path, line: usize, kind: LineError) -> 
         kind,
     }
 }
+
+/// Reads a text file; bytes that are not UTF-8 are an error naming the line they are on.
+pub(crate) fn read_text(path: &std::path::Path) -> Result<String> {
+    let bytes = std::fs::read(path).map_err(io_err(path))?;
+    String::from_utf8(bytes).map_err(|e| {
+        let valid = e.utf8_error().valid_up_to();
+        let line = e.as_bytes()[..valid]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count()
+            + 1;
+        line_err(path, line, LineError::Invalid("not UTF-8 text".into()))
+    })
+}

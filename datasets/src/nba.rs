@@ -242,6 +242,17 @@ pub fn read_groupnet_npy(path: &Path) -> Result<GroupnetArray> {
             format!("expected (N, 15, 11, 2), found {shape:?}"),
         ));
     }
+    // A corrupt sample count must not overflow the size computation below.
+    let per_sample = (GROUPNET_STEPS * GROUPNET_AGENTS * 2 * 4) as u64;
+    if shape[0]
+        .checked_mul(per_sample)
+        .is_none_or(|b| b > isize::MAX as u64)
+    {
+        return Err(hdr_err(
+            "shape",
+            format!("{shape:?}: {} samples cannot fit in a file", shape[0]),
+        ));
+    }
     let samples = shape[0] as usize;
     let n_values = samples * GROUPNET_STEPS * GROUPNET_AGENTS * 2;
     let have = bytes.len() - data_start;
@@ -400,7 +411,7 @@ pub fn socialvae_dir(data_dir: &Path, part: NbaPart) -> PathBuf {
 
 /// Reads and validates one SocialVAE NBA scene file (`frame agent x y group`, space-separated).
 pub fn parse_socialvae(path: &Path) -> Result<Recording> {
-    let text = std::fs::read_to_string(path).map_err(io_err(path))?;
+    let text = crate::error::read_text(path)?;
     if text.is_empty() {
         return Err(DataError::Truncated {
             path: path.into(),

@@ -182,7 +182,7 @@ pub struct TrajnetFile {
 
 /// Reads and validates a TrajNet++ `.ndjson` file.
 pub fn parse_ndjson(path: &Path) -> Result<TrajnetFile> {
-    let text = std::fs::read_to_string(path).map_err(io_err(path))?;
+    let text = crate::error::read_text(path)?;
     parse_ndjson_str(path, &text)
 }
 
@@ -240,7 +240,8 @@ pub fn parse_ndjson_str(path: &Path, text: &str) -> Result<TrajnetFile> {
             }
             (None, Some(t)) => {
                 for (column, v) in [("x", t.x), ("y", t.y)] {
-                    if !v.is_finite() {
+                    // Scenes hold f32: a value beyond f32's range would become infinite.
+                    if !(v as f32).is_finite() {
                         return Err(line_err(
                             path,
                             ln,

@@ -133,6 +133,26 @@ fn socialvae_rows_are_checked() {
     );
 }
 
+#[test]
+fn non_utf8_text_names_the_line() {
+    // These were an I/O error naming the file but no line before `read_text`.
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(
+        dir.path(),
+        "g.txt",
+        b"0 -1 18.0 45.0 BALL\n0 2207 15.\xff3 16.7 PLAYER\n",
+    );
+    let err = nba::parse_socialvae(&p).unwrap_err().to_string();
+    assert!(err.ends_with("g.txt:2: not UTF-8 text"), "{err}");
+    let p = write(
+        dir.path(),
+        "s.ndjson",
+        b"{\"track\": 1}\n\n{\"tr\xc3ck\": 2}\n",
+    );
+    let err = trajnet::parse_ndjson(&p).unwrap_err().to_string();
+    assert!(err.ends_with("s.ndjson:3: not UTF-8 text"), "{err}");
+}
+
 fn ndjson_err(text: &str) -> String {
     let dir = tempfile::tempdir().unwrap();
     let p = write(dir.path(), "s.ndjson", text.as_bytes());
@@ -175,6 +195,12 @@ fn ndjson_bad_records() {
     );
     let err = ndjson_err(&format!("{SCENE}{}", track(0, 1, "1e999")));
     assert!(err.contains("s.ndjson:2:"), "{err}");
+    // Finite in f64 but not in the scenes' f32 (found by parsers_under_fire).
+    let err = ndjson_err(&format!("{SCENE}{}", track(0, 1, "3.5e38")));
+    assert!(
+        err.ends_with("s.ndjson:2: non-finite coordinate in column `x`: \"350000000000000000000000000000000000000\""),
+        "{err}"
+    );
     // The primary must be present in every observed frame.
     let err = ndjson_err(&format!("{SCENE}{}", track(0, 1, "1.0")));
     assert!(
@@ -216,6 +242,21 @@ fn npy(descr: &str, fortran: bool, shape: &str, data: &[u8]) -> Vec<u8> {
 }
 
 const ONE: usize = 15 * 11 * 2;
+
+#[test]
+fn npy_sample_count_too_large_for_any_file() {
+    // Overflowed the byte count computation (a panic) before; found by parsers_under_fire.
+    let err = npy_err(&npy(
+        "<f4",
+        false,
+        "(4611686018427387904, 15, 11, 2)",
+        &[0u8; 16],
+    ));
+    assert!(
+        err.ends_with("train.npy: npy header field `shape`: [4611686018427387904, 15, 11, 2]: 4611686018427387904 samples cannot fit in a file"),
+        "{err}"
+    );
+}
 
 #[test]
 fn npy_wrong_dtype() {

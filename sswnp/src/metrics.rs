@@ -1,5 +1,6 @@
 //! Best-of-K displacement metrics (minADE / minFDE), usable on their own and, through
-//! [`crate::train`], as burn-train metrics.
+//! [`crate::train`], as burn-train metrics; TrajNet++'s collision rates (Col-I / Col-II) in
+//! [`collision`].
 //!
 //! Definitions (all in the dataset's unit, metres for ETH-UCY):
 //! - `ADE_k(a) = mean_{t<h} ||ŷ_k(a,t) − y(a,t)||`, `FDE_k(a) = ||ŷ_k(a,h−1) − y(a,h−1)||`, with
@@ -17,6 +18,9 @@
 
 use std::fmt;
 use std::str::FromStr;
+
+pub mod collision;
+pub use collision::{CollisionSums, collision_sums, collisions};
 
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};

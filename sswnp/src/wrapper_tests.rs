@@ -359,3 +359,140 @@ fn stacked_head_loss_equals_the_two_mses() {
         "{got} vs {want}"
     );
 }
+
+#[test]
+fn test_noise_zero_is_clean_and_noise_is_seeded() {
+    let _rng = rng_lock();
+    let device = Device::flex();
+    device.seed(2);
+    let m = SswnpConfig::baseline()
+        .init(tiny(&device), 4, &device)
+        .unwrap();
+    let opts = EvalOptions {
+        k: 4,
+        ..Default::default()
+    };
+    let run = |o: &EvalOptions| evaluate::<Tiny, std::io::Sink>(&m, &scenes(), o, &device, None);
+    let clean = run(&opts).unwrap();
+    assert_eq!(clean.test_noise, 0.0);
+    let zero = run(&EvalOptions {
+        test_noise: 0.0,
+        ..opts.clone()
+    })
+    .unwrap();
+    assert_eq!(clean, zero);
+    let noisy_opts = EvalOptions {
+        test_noise: 0.5,
+        ..opts.clone()
+    };
+    let noisy = run(&noisy_opts).unwrap();
+    assert_eq!(noisy.test_noise, 0.5);
+    assert_ne!(
+        noisy.overall, clean.overall,
+        "0.5 m of input noise must show"
+    );
+    assert_eq!(noisy, run(&noisy_opts).unwrap(), "same seed, same noise");
+    for bad in [-0.1, f64::NAN, f64::INFINITY] {
+        let e = run(&EvalOptions {
+            test_noise: bad,
+            ..opts.clone()
+        })
+        .unwrap_err();
+        assert_eq!(e.kind(), std::io::ErrorKind::InvalidInput);
+        assert!(e.to_string().contains("test_noise"), "{e}");
+    }
+    // Collisions are scored for every evaluated agent (ETH-style scenes, no primary).
+    assert_eq!(clean.collisions.primaries, 3);
+    assert_eq!(clean.collisions.with_neighbours, 2);
+}
+
+#[test]
+fn noisy_scene_noises_valid_observed_points_only() {
+    use crate::eval::noisy_scene;
+    let mut sc = scenes()[0].clone();
+    // Agent 1 misses its first two observed points (placeholders at 0).
+    for t in 0..2 {
+        sc.past_valid[4 + t] = false;
+        sc.past[4 + t] = [0.0, 0.0];
+    }
+    assert_eq!(noisy_scene(&sc, 0.0, 3), sc);
+    let a = noisy_scene(&sc, 0.1, 3);
+    assert_eq!(a, noisy_scene(&sc, 0.1, 3));
+    assert_ne!(a, noisy_scene(&sc, 0.1, 4));
+    assert_eq!(a.future, sc.future);
+    assert_eq!(a.past_valid, sc.past_valid);
+    for (i, (p, q)) in a.past.iter().zip(&sc.past).enumerate() {
+        if sc.past_valid[i] {
+            assert_ne!(p, q, "point {i} is valid and must be noised");
+        } else {
+            assert_eq!(p, q, "point {i} is missing and must stay as it is");
+        }
+    }
+    // The draws are N(0, ω²): mean ≈ 0, std ≈ ω over many points.
+    let n = 20_000;
+    let big = Scene::complete(
+        n,
+        1,
+        0.4,
+        vec![[1.0, -2.0]; n],
+        vec![[0.0, 0.0]],
+        SceneMeta::default(),
+    );
+    let noisy = noisy_scene(&big, 0.3, 11);
+    let d: Vec<f64> = noisy
+        .past
+        .iter()
+        .flat_map(|p| [p[0] as f64 - 1.0, p[1] as f64 + 2.0])
+        .collect();
+    let mean = d.iter().sum::<f64>() / d.len() as f64;
+    let std = (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / d.len() as f64).sqrt();
+    assert!(mean.abs() < 0.01, "mean {mean}");
+    assert!((std - 0.3).abs() < 0.01, "std {std}");
+}
+
+#[test]
+fn predictions_record_the_noisy_observation() {
+    use crate::eval::{PredictionRecord, PredictionWriter, noisy_scene, test_noise_seed};
+    let _rng = rng_lock();
+    let device = Device::flex();
+    device.seed(2);
+    let m = SswnpConfig::baseline()
+        .init(tiny(&device), 4, &device)
+        .unwrap();
+    let write_bs = |omega: f64, batch_size: usize| -> Vec<PredictionRecord> {
+        let opts = EvalOptions {
+            k: 2,
+            test_noise: omega,
+            batch_size,
+            ..Default::default()
+        };
+        let mut w = PredictionWriter::new(Vec::new(), 2, 4, 3, 0.4, "tiny", "synthetic", "test", 0)
+            .unwrap();
+        evaluate(&m, &scenes(), &opts, &device, Some(&mut w)).unwrap();
+        let bytes = w.finish().unwrap();
+        String::from_utf8(bytes)
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect()
+    };
+    let write = |omega: f64| write_bs(omega, 64);
+    let clean = write(0.0);
+    assert_eq!(clean.len(), 3);
+    assert!(clean.iter().all(|r| r.noisy_past.is_none()));
+    let noisy = write(0.2);
+    let want = noisy_scene(&scenes()[1], 0.2, test_noise_seed(0, 1));
+    let last = noisy.last().unwrap();
+    assert_eq!(
+        last.past,
+        scenes()[1].past,
+        "`past` stays the clean observation"
+    );
+    assert_eq!(last.noisy_past.as_deref(), Some(&want.past[..]));
+    // A scene's noise depends on its index in the list, not on the batch it falls in.
+    let one_by_one = write_bs(0.2, 1);
+    for (a, b) in noisy.iter().zip(&one_by_one) {
+        assert_eq!(a.noisy_past, b.noisy_past);
+    }
+}

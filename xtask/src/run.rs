@@ -387,6 +387,7 @@ fn save_predictions<P: sswnp::Predictor>(
         horizons: vec![],
         batch_size: 64,
         seed: req.seed,
+        ..Default::default()
     };
     let r = evaluate(model, scenes, &opts, device, Some(&mut w))?;
     w.finish()?;

@@ -3,6 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
+pub mod mutate;
+
 /// The data directory from `SSWNP_DATA_DIR` (relative values are relative to the repository
 /// root, as CI sets it), or `None` after saying that the test skips.
 pub fn data_dir(test: &str) -> Option<PathBuf> {

@@ -10,6 +10,7 @@
 //! <dir>/report.json                     FitReport
 //! ```
 
+mod checkpoint;
 mod curves;
 mod guard;
 mod loader;
@@ -32,6 +33,10 @@ use burn::train::renderer::MetricsRenderer;
 use burn::train::{Learner, MetricEarlyStoppingStrategy, StoppingCondition, SupervisedTraining};
 use serde::{Deserialize, Serialize};
 
+pub use checkpoint::{
+    ResumePoint, SkippedCheckpoint, check_epoch_checkpoint, complete_checkpoint_epochs,
+    drop_curves_after, load_module_checked, resume_point,
+};
 pub use curves::{Curve, CurvePoint, read_curves};
 pub use guard::{NonFiniteEvent, NonFiniteGuard, NonFinitePolicy, NonFiniteTerm};
 pub use loader::EpochLoader;
@@ -307,31 +312,16 @@ pub struct FitReport {
     /// The first such step.
     #[serde(default)]
     pub first_non_finite: Option<NonFiniteEvent>,
+    /// Epoch checkpoints that `resume` found damaged and passed over, newest first (the run
+    /// continued after [`resumed_after`](Self::resumed_after) instead).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub skipped_checkpoints: Vec<SkippedCheckpoint>,
 }
 
-/// The newest epoch that has a complete model + optimiser + scheduler checkpoint in `dir`.
+/// The newest epoch that has a complete model + optimiser + scheduler checkpoint in `dir`
+/// (by file name; [`resume_point`] also checks that the files are intact).
 pub fn last_checkpoint(dir: &Path) -> Option<usize> {
-    let ck = dir.join("checkpoint");
-    let epochs = |prefix: &str| -> Vec<usize> {
-        std::fs::read_dir(&ck)
-            .into_iter()
-            .flatten()
-            .flatten()
-            .filter_map(|e| {
-                let name = e.file_name().into_string().ok()?;
-                name.strip_prefix(prefix)?
-                    .strip_suffix(".bpk")?
-                    .parse()
-                    .ok()
-            })
-            .collect()
-    };
-    let optim = epochs("optim-");
-    let sched = epochs("scheduler-");
-    epochs("model-")
-        .into_iter()
-        .filter(|e| optim.contains(e) && sched.contains(e))
-        .max()
+    complete_checkpoint_epochs(dir).last().copied()
 }
 
 /// Trains `model` on `train`, validating on `valid` every epoch, and returns the model of the
@@ -358,11 +348,21 @@ pub fn fit<P: Predictor>(
         path: dir.clone(),
         source,
     })?;
-    let resume_from = if opts.resume {
-        last_checkpoint(&dir)
+    let resume = if opts.resume {
+        resume_point(&dir, &model)
     } else {
-        None
+        ResumePoint::default()
     };
+    for s in &resume.skipped {
+        tracing::warn!(
+            epoch = s.epoch,
+            file = %s.path.display(),
+            reason = %s.reason,
+            resume_after = ?resume.epoch,
+            "damaged checkpoint skipped; resuming from the last intact epoch"
+        );
+    }
+    let resume_from = resume.epoch;
     if !opts.resume {
         // A fresh run must not mix its curves or checkpoints with an older run's.
         for sub in ["train", "valid", "checkpoint"] {
@@ -371,14 +371,10 @@ pub fn fit<P: Predictor>(
                 std::fs::remove_dir_all(&p).map_err(|source| TrainError::Io { path: p, source })?;
             }
         }
-    } else if let Some(e) = resume_from {
-        // Curves of the epoch that was interrupted are partial: drop them, it is rerun.
-        for split in ["train", "valid"] {
-            let p = dir.join(split).join(format!("epoch-{}", e + 1));
-            if p.exists() {
-                std::fs::remove_dir_all(&p).map_err(|source| TrainError::Io { path: p, source })?;
-            }
-        }
+    } else {
+        // Curves after the resume epoch (the interrupted one, and any whose checkpoint was
+        // damaged) are rerun: drop them.
+        drop_curves_after(&dir, resume_from.unwrap_or(0))?;
     }
 
     let ad = device.clone().autodiff();
@@ -518,11 +514,7 @@ pub fn fit<P: Predictor>(
     let ck = dir
         .join("checkpoint")
         .join(format!("model-{best_epoch}.bpk"));
-    let record = burn::store::ModuleRecord::load(&ck).map_err(|e| TrainError::Checkpoint {
-        path: ck.clone(),
-        message: e.to_string(),
-    })?;
-    let best = result.model.to_device(device).load_record(record);
+    let best = load_module_checked(result.model.to_device(device), &ck)?;
     let best_model = dir.join("best.bpk");
     best.clone()
         .save_file(&best_model)
@@ -539,6 +531,7 @@ pub fn fit<P: Predictor>(
         best_model,
         skipped_steps: guard.skipped(),
         first_non_finite: guard.first(),
+        skipped_checkpoints: resume.skipped,
     };
     let path = dir.join("report.json");
     let json = serde_json::to_string_pretty(&report).expect("report serialises");

@@ -139,6 +139,7 @@ pub fn generic_evaluate<P: Predictor>(
         horizons: req.horizons.clone(),
         batch_size: 64,
         seed: req.seed,
+        ..Default::default()
     };
     let r = sswnp::eval::evaluate::<P, std::io::Sink>(model, scenes, &opts, device, None)?;
     Ok(EvalJson::from_report(&r, "iid", &opts))
