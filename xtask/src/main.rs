@@ -4,6 +4,8 @@
 
 mod bench;
 mod checkpoint;
+#[cfg(test)]
+mod config_under_fire;
 mod data;
 mod datasource;
 mod device;

@@ -3,19 +3,17 @@
 //! fail with an error that names the file and a position (`file:line:column`) or a field
 //! (`training.lr`, `sswnp.omega`, …); nothing panics.
 //!
-//! CI runs the default count; the full one: `SSWNP_FUZZ_CASES=100000 cargo test -p xtask --test
-//! config_under_fire -- --nocapture`.
+//! A unit-test module of the binary (the experiment module needs the registry around it).
+//! CI runs the default count; the full one: `SSWNP_FUZZ_CASES=100000 cargo test -p xtask --bin
+//! xtask config_under_fire -- --nocapture`.
 
-#[path = "../src/experiment.rs"]
-#[allow(dead_code)]
-mod experiment;
+#[path = "../../datasets/tests/common/mutate.rs"]
+mod mutate;
 
-#[path = "../../datasets/tests/common/mod.rs"]
-mod common;
+use std::path::{Path, PathBuf};
 
-use std::path::Path;
-
-use common::mutate::{mutate_text, run_cases};
+use crate::experiment;
+use mutate::{mutate_text, run_cases};
 
 /// `origin:line:col` somewhere in the message.
 fn has_position(msg: &str, origin: &str) -> bool {
@@ -41,9 +39,19 @@ fn has_position(msg: &str, origin: &str) -> bool {
 
 /// A field path the validation names (`training.`, `sswnp.`), after the file name.
 fn names_a_field(msg: &str) -> bool {
-    ["training.", "sswnp.", "sswnp config", "omega", "lambda"]
-        .iter()
-        .any(|f| msg.contains(f))
+    [
+        "training.",
+        "sswnp.",
+        "sswnp config",
+        "omega",
+        "lambda",
+        "data.",
+        "data:",
+        "model.",
+        "name:",
+    ]
+    .iter()
+    .any(|f| msg.contains(f))
 }
 
 /// Known gap, kept visible: `experiment::load` reads with `read_to_string`, so a byte that is not
@@ -78,24 +86,32 @@ fn check(path: &Path, non_utf8: &mut usize) -> Result<(), String> {
 #[test]
 fn ron_configs_under_fire() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
-    let mut bases: Vec<(String, Vec<u8>)> = std::fs::read_dir(&dir)
-        .unwrap()
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| p.extension().is_some_and(|x| x == "ron"))
-        .map(|p| {
+    let mut files = Vec::new();
+    let mut todo = vec![dir.clone()];
+    while let Some(d) = todo.pop() {
+        for p in std::fs::read_dir(&d).unwrap().flatten().map(|e| e.path()) {
+            if p.is_dir() {
+                todo.push(p);
+            } else if p.extension().is_some_and(|x| x == "ron") {
+                files.push(p);
+            }
+        }
+    }
+    files.sort();
+    assert!(!files.is_empty(), "no configs in {}", dir.display());
+    // The unmutated files load.
+    for p in &files {
+        experiment::load(p).unwrap();
+    }
+    let bases: Vec<(String, Vec<u8>)> = files
+        .iter()
+        .map(|p: &PathBuf| {
             (
                 p.file_name().unwrap().to_string_lossy().into_owned(),
-                std::fs::read(&p).unwrap(),
+                std::fs::read(p).unwrap(),
             )
         })
         .collect();
-    bases.sort();
-    assert!(!bases.is_empty(), "no configs in {}", dir.display());
-    // The unmutated files load.
-    for (name, _) in &bases {
-        experiment::load(&dir.join(name)).unwrap();
-    }
     let tmp = tempfile::tempdir().unwrap();
     let mut non_utf8 = 0;
     run_cases("ron configs", 5, |rng, what| {
