@@ -19,6 +19,7 @@ mod report;
 mod reproduce;
 mod run;
 mod sweep;
+mod viz;
 
 use std::path::PathBuf;
 
@@ -138,6 +139,9 @@ enum Command {
         #[command(subcommand)]
         cmd: data::DataCommand,
     },
+    /// Pictures of a --save-predictions file: past, ground truth and K samples per window
+    /// (PNG + SVG); --density, --compare FILE_B.
+    Viz(viz::VizArgs),
     /// Plots.
     Plot {
         #[command(subcommand)]
@@ -456,6 +460,12 @@ fn main() -> Result<()> {
             })
         }
         Command::Data { cmd } => data::run(cmd),
+        Command::Viz(a) => {
+            for f in viz::run(&a)? {
+                println!("wrote {}", f.display());
+            }
+            Ok(())
+        }
         Command::Plot {
             what: PlotCommand::Curves { run_dir, out },
         } => {
