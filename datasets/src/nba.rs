@@ -449,7 +449,9 @@ pub fn parse_socialvae(path: &Path) -> Result<Recording> {
         };
         let int = |column: &'static str, s: &str| {
             let v = num(column, s)?;
-            if !v.is_finite() || v.fract() != 0.0 {
+            // Beyond 9e15 an f64 no longer holds every integer (and frame arithmetic could
+            // overflow i64): such an id is as wrong as a fractional one.
+            if !v.is_finite() || v.fract() != 0.0 || v.abs() > 9.0e15 {
                 return Err(line_err(
                     path,
                     ln,

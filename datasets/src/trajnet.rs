@@ -220,13 +220,19 @@ pub fn parse_ndjson_str(path: &Path, text: &str) -> Result<TrajnetFile> {
                         LineError::Invalid(format!("scene id {} repeats line {first}", s.id)),
                     ));
                 }
+                // The scenes' step `dt = 1/fps` is an f32: it must come out finite and > 0.
                 if let Some(fps) = s.fps
-                    && !(fps.is_finite() && fps > 0.0)
+                    && !(fps.is_finite() && fps > 0.0 && {
+                        let dt = (1.0 / fps) as f32;
+                        dt.is_finite() && dt > 0.0
+                    })
                 {
                     return Err(line_err(
                         path,
                         ln,
-                        LineError::Invalid(format!("fps must be > 0, found {fps}")),
+                        LineError::Invalid(format!(
+                            "fps must be > 0 with 1/fps finite, found {fps:e}"
+                        )),
                     ));
                 }
                 scenes.push(SceneRow {

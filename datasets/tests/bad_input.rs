@@ -125,6 +125,18 @@ fn socialvae_rows_are_checked() {
         err.ends_with("h.txt:2: duplicate (frame, id) pair (0, -1); first seen on line 1"),
         "{err}"
     );
+    // Overflowed the frame-step check of the windowing (a panic) before; found by
+    // parsers_under_fire.
+    let p = write(
+        dir.path(),
+        "j.txt",
+        b"0 -1 18.0 45.0 BALL\n1e30 -1 1.0 2.0 BALL",
+    );
+    let err = nba::parse_socialvae(&p).unwrap_err().to_string();
+    assert!(
+        err.ends_with("j.txt:2: id column `frame` is not an integer: \"1e30\""),
+        "{err}"
+    );
     let p = write(dir.path(), "i.txt", b"0 -1 18.0 45.0");
     let err = nba::parse_socialvae(&p).unwrap_err().to_string();
     assert!(
@@ -195,6 +207,13 @@ fn ndjson_bad_records() {
     );
     let err = ndjson_err(&format!("{SCENE}{}", track(0, 1, "1e999")));
     assert!(err.contains("s.ndjson:2:"), "{err}");
+    // A tiny fps makes dt = 1/fps infinite (found by parsers_under_fire).
+    let tiny = SCENE.replace("\"fps\": 2.5", "\"fps\": 1e-320");
+    let err = ndjson_err(&tiny);
+    assert!(
+        err.contains("s.ndjson:1: fps must be > 0 with 1/fps finite, found 1e-320"),
+        "{err}"
+    );
     // Finite in f64 but not in the scenes' f32 (found by parsers_under_fire).
     let err = ndjson_err(&format!("{SCENE}{}", track(0, 1, "3.5e38")));
     assert!(
