@@ -10,7 +10,6 @@ mod data;
 mod datasource;
 mod device;
 mod experiment;
-mod noise_env;
 mod paper;
 mod plot;
 mod progress;

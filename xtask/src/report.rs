@@ -22,6 +22,20 @@ pub struct EvalJson {
     #[serde(default)]
     pub test_noise: f64,
     pub horizons: Vec<HorizonJson>,
+    /// TrajNet++ collision rates of the predicted primary agent (%, Col-I against the
+    /// ground-truth neighbours, Col-II against the predicted ones), where scenes have a
+    /// primary and neighbours (generic protocol).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub collisions: Option<CollisionJson>,
+}
+
+/// Collision rates of an evaluation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CollisionJson {
+    pub col_i_percent: f64,
+    pub col_ii_percent: f64,
+    /// Primary agents with at least one neighbour (the denominator).
+    pub primaries: usize,
 }
 
 /// One extra horizon of an evaluation.
@@ -50,7 +64,12 @@ impl EvalJson {
             windows: r.windows,
             agents: r.overall.agents,
             seed: o.seed,
-            test_noise: 0.0,
+            test_noise: o.test_noise,
+            collisions: (r.collisions.with_neighbours > 0).then(|| CollisionJson {
+                col_i_percent: r.collisions.col1_percent(),
+                col_ii_percent: r.collisions.col2_percent(),
+                primaries: r.collisions.with_neighbours,
+            }),
             horizons: r
                 .horizons
                 .iter()
@@ -100,6 +119,12 @@ impl EvalJson {
             "{:<10} {:>10.4} {:>10.4} {:>8} {:>8}",
             "full", self.min_ade, self.min_fde, self.windows, self.agents
         );
+        if let Some(c) = &self.collisions {
+            s += &format!(
+                "\ncollisions of the primary agent ({} with neighbours): Col-I {:.2}%  Col-II {:.2}%",
+                c.primaries, c.col_i_percent, c.col_ii_percent
+            );
+        }
         s
     }
 }

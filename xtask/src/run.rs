@@ -326,7 +326,20 @@ impl ModelVisitor for EvalVisit<'_> {
         };
         let mut out = Vec::new();
         for &omega in &self.a.test_noise {
-            let scenes = crate::noise_env::noisy_scenes(self.scenes, omega, self.a.req.seed);
+            // The core's noisy test environment, applied to the scenes so that every protocol
+            // (including a model's own sampler) sees the same noisy observations.
+            let scenes: Vec<Scene> = self
+                .scenes
+                .iter()
+                .enumerate()
+                .map(|(i, s)| {
+                    sswnp::eval::noisy_scene(
+                        s,
+                        omega,
+                        sswnp::eval::test_noise_seed(self.a.req.seed, i),
+                    )
+                })
+                .collect();
             let mut r = M::evaluate(&model, &scenes, &self.a.req, d)?.named(
                 M::NAME,
                 self.dataset,

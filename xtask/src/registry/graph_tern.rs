@@ -89,6 +89,7 @@ impl Model for GraphTernModel {
             agents: scenes.iter().map(|s| s.agents).sum(),
             seed: req.seed,
             test_noise: 0.0,
+            collisions: None,
             horizons: vec![],
         })
     }

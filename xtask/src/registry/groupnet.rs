@@ -81,6 +81,7 @@ impl Model for GroupNetModel {
             agents: r.agents,
             seed: req.seed,
             test_noise: 0.0,
+            collisions: None,
             horizons,
         })
     }

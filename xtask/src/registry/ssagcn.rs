@@ -87,6 +87,7 @@ impl Model for SsagcnModel {
             agents: r.pedestrians,
             seed: req.seed,
             test_noise: 0.0,
+            collisions: None,
             horizons: vec![],
         })
     }
