@@ -351,7 +351,7 @@ fn main() -> Result<()> {
                 source,
                 part: e.part,
                 req: registry::EvalRequest {
-                    k: e.k.unwrap_or(20),
+                    k: e.k.unwrap_or(0),
                     protocol: e.protocol,
                     repeats: e.repeats,
                     seed: e.seed,

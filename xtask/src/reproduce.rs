@@ -352,6 +352,12 @@ pub fn run(a: Args) -> Result<()> {
                     }
                 }
             }
+            if let Err(e) = robustness(&a, model, split) {
+                eprintln!(
+                    "[{}/{model}/{split}] no robustness curve: {e:#}",
+                    a.target.name
+                );
+            }
         }
         write_tables(&a, model, started.elapsed().as_secs_f64())?;
     }
@@ -796,4 +802,58 @@ fn plot_valid_curves(a: &Args, model: &str, split: &str, out: &Path) -> Result<(
         "validation L_tp",
         &series,
     )
+}
+
+/// The noisy test environment for the first seed's B and B+SSWNP of a split: minADE/minFDE at
+/// test-noise levels 0, ω, 2ω (the split's training ω), 0.1, 0.2 and 0.5, as a table and a
+/// curve in `results/<target>/robustness/`.
+fn robustness(a: &Args, model: &str, split: &str) -> Result<()> {
+    let seed = a.seeds[0];
+    let dir = |v: &str| run_dir(a, model, split, v, seed);
+    let (b, s) = (dir("B"), dir("B+SSWNP"));
+    let ok = |d: &Path| read_summary(d).is_some_and(|x| x.test.is_some());
+    if !(ok(&b) && ok(&s)) {
+        return Ok(());
+    }
+    let omega = paper::omega_lambda(a.target.dataset, split).map_or(0.1, |o| o.omega);
+    let mut levels = vec![0.0, omega, 2.0 * omega, 0.1, 0.2, 0.5];
+    levels.sort_by(f64::total_cmp);
+    levels.dedup();
+    let eval = |run: &Path| {
+        crate::run::eval(
+            &crate::run::EvalArgs {
+                source: crate::run::EvalSource::Run(run.to_path_buf()),
+                part: "test".into(),
+                req: crate::registry::EvalRequest {
+                    seed,
+                    repeats: a.profile.quick.then_some(1),
+                    ..Default::default()
+                },
+                test_noise: levels.clone(),
+                save_predictions: None,
+                data_dir: a.data_dir.clone(),
+            },
+            &a.device,
+        )
+    };
+    let (rb, rs) = (eval(&b)?, eval(&s)?);
+    let out = a.out_dir.join(a.target.results).join(if a.profile.quick {
+        "quick/robustness"
+    } else {
+        "robustness"
+    });
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let stem = format!("{model}-{}-{split}", a.profile.tag());
+    let names = ["B".to_string(), "B+SSWNP".to_string()];
+    let table = crate::run::robustness_table(&names, &rb, &rs);
+    std::fs::write(
+        out.join(format!("{stem}.txt")),
+        format!(
+            "{model} on {split}, seed {seed}, profile {}: test-time noise std in data units (the split's training ω = {omega})\n{table}",
+            a.profile.tag()
+        ),
+    )?;
+    crate::run::robustness_plot(&out.join(format!("{stem}.png")), &names, &rb, &rs)?;
+    println!("{table}");
+    Ok(())
 }

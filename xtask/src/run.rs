@@ -324,6 +324,10 @@ impl ModelVisitor for EvalVisit<'_> {
             let m = self.sswnp.init(p, self.shape.t_obs, d)?;
             crate::checkpoint::load_module(m, self.weights)?
         };
+        let mut req = self.a.req.clone();
+        if req.k == 0 {
+            req.k = M::K;
+        }
         let mut out = Vec::new();
         for &omega in &self.a.test_noise {
             // The core's noisy test environment, applied to the scenes so that every protocol
@@ -340,11 +344,8 @@ impl ModelVisitor for EvalVisit<'_> {
                     )
                 })
                 .collect();
-            let mut r = M::evaluate(&model, &scenes, &self.a.req, d)?.named(
-                M::NAME,
-                self.dataset,
-                &self.split,
-            );
+            let mut r =
+                M::evaluate(&model, &scenes, &req, d)?.named(M::NAME, self.dataset, &self.split);
             r.test_noise = omega;
             out.push(r);
         }
@@ -352,7 +353,7 @@ impl ModelVisitor for EvalVisit<'_> {
             save_predictions(
                 &model,
                 self.scenes,
-                &self.a.req,
+                &req,
                 M::NAME,
                 self.dataset,
                 &self.split,

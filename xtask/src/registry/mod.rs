@@ -33,7 +33,7 @@ pub struct DataShape {
 /// How `eval` was asked to evaluate.
 #[derive(Clone, Debug)]
 pub struct EvalRequest {
-    /// Samples per agent.
+    /// Samples per agent (0: the model's own [`Model::K`]).
     pub k: usize,
     /// Protocol name (`None`: the model's own default).
     pub protocol: Option<String>,
@@ -50,7 +50,7 @@ pub struct EvalRequest {
 impl Default for EvalRequest {
     fn default() -> Self {
         Self {
-            k: 20,
+            k: 0,
             protocol: None,
             repeats: None,
             seed: 0,
