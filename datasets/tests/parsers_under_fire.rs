@@ -7,8 +7,8 @@
 //! - every scene that comes out has finite coordinates at its valid points.
 //!
 //! CI runs [`common::mutate::DEFAULT_CASES`] cases per adapter. The full count:
-//! `SSWNP_DATA_DIR=/work/shared/datasets SSWNP_FUZZ_CASES=100000 cargo test -p sswnp-datasets
-//! --test parsers_under_fire -- --nocapture` (prints counts and times; about 2-4 ms a case).
+//! `SSWNP_DATA_DIR=../shared/datasets SSWNP_FUZZ_CASES=100000 cargo test --workspace --test
+//! parsers_under_fire -- --nocapture` (prints counts and times; about 2 ms a case).
 //! Needs the real files (`SSWNP_DATA_DIR`); skipped with a message without them. Works on copies
 //! in a temporary directory.
 

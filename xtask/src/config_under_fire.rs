@@ -4,8 +4,8 @@
 //! (`training.lr`, `sswnp.omega`, …); nothing panics.
 //!
 //! A unit-test module of the binary (the experiment module needs the registry around it).
-//! CI runs the default count; the full one: `SSWNP_FUZZ_CASES=100000 cargo test -p xtask --bin
-//! xtask config_under_fire -- --nocapture`.
+//! CI runs the default count; the full one: `SSWNP_FUZZ_CASES=100000 cargo test --workspace
+//! --bins config_under_fire -- --nocapture`.
 
 #[path = "../../datasets/tests/common/mutate.rs"]
 mod mutate;
