@@ -154,3 +154,171 @@ pub fn memory_probe(backend: &str, variant: &str) -> Result<()> {
     );
     Ok(())
 }
+
+/// Evenly spaced picks: `n` indices `⌊i·len/n⌋` over `0..len` (all of them when `n >= len`).
+pub fn evenly_spaced(len: usize, n: usize) -> Vec<usize> {
+    if n >= len {
+        return (0..len).collect();
+    }
+    (0..n).map(|i| i * len / n).collect()
+}
+
+/// What one Graph-TERN probe process measured (one JSON line on stdout).
+#[derive(serde::Serialize, serde::Deserialize, Debug)]
+pub struct GraphTernProbe {
+    /// `B` or `B+SSWNP`.
+    pub variant: String,
+    /// Windows per step (one original accumulation group).
+    pub windows: usize,
+    /// Pedestrians in those windows.
+    pub pedestrians: usize,
+    /// Largest window.
+    pub max_per_window: usize,
+    /// Windows of the whole training part the windows were drawn from.
+    pub train_windows: usize,
+    /// Pedestrians of the whole training part.
+    pub train_pedestrians: usize,
+    /// Timed steps (after the warm-up), ms each.
+    pub step_ms: Vec<f64>,
+    /// VmHWM before the first step (MiB).
+    pub rss_before_mib: f64,
+    /// VmHWM after the last step (MiB).
+    pub rss_peak_mib: f64,
+}
+
+/// The hidden `bench-graph-tern` probe: Graph-TERN's training step (augment, forward, backward,
+/// SGD step) on `windows` windows drawn evenly over the eth split's training part, as one packed
+/// batch, in a fresh process so that VmHWM is this configuration's peak.
+pub fn graph_tern_probe(
+    data_dir: &Path,
+    variant: &str,
+    windows: usize,
+    warmup: usize,
+    steps: usize,
+) -> Result<()> {
+    use burn::optim::SgdConfig;
+    use sswnp_baselines::graph_tern::GraphTernConfig;
+    use sswnp_datasets::eth_ucy::{EthSplit, EthUcyConfig, Part, load_part};
+    let part = load_part(data_dir, EthSplit::Eth, Part::Train, &EthUcyConfig::default())
+        .with_context(|| format!("eth training windows under {}", data_dir.display()))?;
+    let all = part.scenes;
+    let picked: Vec<_> = evenly_spaced(all.len(), windows)
+        .into_iter()
+        .map(|i| all[i].clone())
+        .collect();
+    let device = burn::prelude::Device::flex();
+    let ad = device.autodiff();
+    ad.seed(0);
+    let batch = SceneBatcher::default().batch_scenes(&picked, &ad);
+    // The paper's ETH ω/λ.
+    let cfg = match variant {
+        "B" => SswnpConfig::baseline(),
+        "B+SSWNP" => SswnpConfig::new(0.01, 0.1),
+        other => bail!("unknown variant {other} (B, B+SSWNP)"),
+    };
+    let mut model = cfg.init(GraphTernConfig::new().init(&ad), 8, &ad)?;
+    let mut opt = SgdConfig::new().init();
+    let before = vm_hwm_mib();
+    let mut step_ms = Vec::new();
+    for i in 0..warmup + steps {
+        let start = std::time::Instant::now();
+        let l = model.forward_train(batch.clone());
+        let g = GradientsParams::from_grads(l.total.backward(), &model);
+        model = opt.step(1e-4, model.clone(), g);
+        // Reading a value forces the lazy backend to finish the step.
+        let _ = l.clean.into_scalar::<f32>();
+        if i >= warmup {
+            step_ms.push(start.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    let probe = GraphTernProbe {
+        variant: variant.into(),
+        windows: picked.len(),
+        pedestrians: picked.iter().map(|s| s.agents).sum(),
+        max_per_window: picked.iter().map(|s| s.agents).max().unwrap_or(0),
+        train_windows: all.len(),
+        train_pedestrians: all.iter().map(|s| s.agents).sum(),
+        step_ms,
+        rss_before_mib: before,
+        rss_peak_mib: vm_hwm_mib(),
+    };
+    println!("{}", serde_json::to_string(&probe)?);
+    Ok(())
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
+/// Runs the Graph-TERN probe for B and B+SSWNP (fresh processes) and prints the table.
+pub fn run_graph_tern(data_dir: &Path, windows: usize, warmup: usize, steps: usize) -> Result<()> {
+    let exe = std::env::current_exe()?;
+    let mut rows = Vec::new();
+    for variant in ["B", "B+SSWNP"] {
+        let out = Command::new(&exe)
+            .args(["bench-graph-tern", "--variant", variant])
+            .args(["--windows", &windows.to_string()])
+            .args(["--warmup", &warmup.to_string(), "--steps", &steps.to_string()])
+            .arg("--data-dir")
+            .arg(data_dir)
+            .output()?;
+        if !out.status.success() {
+            bail!(
+                "graph-tern probe failed: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        let line = String::from_utf8_lossy(&out.stdout);
+        let probe: GraphTernProbe = serde_json::from_str(line.trim())
+            .with_context(|| format!("reading the probe's output {line:?}"))?;
+        rows.push(probe);
+    }
+    let p0 = &rows[0];
+    println!(
+        "\n== Graph-TERN train step (augment, forward, backward, SGD), eth training part: {} windows \
+         drawn evenly of {}, {} pedestrians (max {} per window), one packed batch; median of {} \
+         step(s) after {} warm-up; Flex, {} thread(s) available; figures under the machine's load ==",
+        p0.windows,
+        p0.train_windows,
+        p0.pedestrians,
+        p0.max_per_window,
+        steps,
+        warmup,
+        std::thread::available_parallelism().map_or(1, |n| n.get()),
+    );
+    println!(
+        "{:<9} {:>11} {:>10} {:>11} {:>11} {:>11} {:>14} {:>14}",
+        "variant", "step (s)", "ms/ped", "windows/s", "peak MiB", "vs B", "eth epoch (min)", "512 epochs (h)"
+    );
+    let b_ms = median(&p0.step_ms);
+    for p in &rows {
+        let ms = median(&p.step_ms);
+        let per_ped = ms / p.pedestrians.max(1) as f64;
+        // One epoch: every training pedestrian once at this per-pedestrian cost (validation not
+        // included).
+        let epoch_s = per_ped * p.train_pedestrians as f64 / 1e3;
+        println!(
+            "{:<9} {:>11.2} {:>10.2} {:>11.2} {:>11.0} {:>10.2}x {:>14.1} {:>14.1}",
+            p.variant,
+            ms / 1e3,
+            per_ped,
+            p.windows as f64 / (ms / 1e3),
+            p.rss_peak_mib,
+            ms / b_ms,
+            epoch_s / 60.0,
+            epoch_s * 512.0 / 3600.0,
+        );
+    }
+    println!(
+        "(epoch estimate: ms/ped × the training part's {} pedestrians in {} windows, training steps \
+         only, no validation)",
+        p0.train_pedestrians, p0.train_windows
+    );
+    Ok(())
+}

@@ -97,6 +97,35 @@ enum Command {
         /// Criterion's quick mode (fewer samples).
         #[arg(long)]
         quick: bool,
+        /// Which benches: all (default), gru (criterion + memory), graph-tern.
+        #[arg(long, default_value = "all")]
+        only: String,
+        /// Graph-TERN: windows per step, drawn evenly over the eth training part.
+        #[arg(long, default_value_t = 128)]
+        graph_tern_windows: usize,
+        /// Graph-TERN: untimed warm-up steps.
+        #[arg(long, default_value_t = 1)]
+        graph_tern_warmup: usize,
+        /// Graph-TERN: timed steps (the median is reported).
+        #[arg(long, default_value_t = 2)]
+        graph_tern_steps: usize,
+        /// Data directory (Graph-TERN bench).
+        #[arg(long, env = "SSWNP_DATA_DIR", default_value = "data")]
+        data_dir: PathBuf,
+    },
+    /// Graph-TERN train-step probe used by `bench` (one variant per process).
+    #[command(hide = true)]
+    BenchGraphTern {
+        #[arg(long)]
+        variant: String,
+        #[arg(long, default_value_t = 128)]
+        windows: usize,
+        #[arg(long, default_value_t = 1)]
+        warmup: usize,
+        #[arg(long, default_value_t = 2)]
+        steps: usize,
+        #[arg(long, env = "SSWNP_DATA_DIR", default_value = "data")]
+        data_dir: PathBuf,
     },
     /// Peak-memory probe used by `bench` (one configuration per process).
     #[command(hide = true)]
@@ -394,7 +423,38 @@ fn main() -> Result<()> {
             }
             Ok(())
         }
-        Command::Bench { filter, quick } => bench::run(filter.as_deref(), quick),
+        Command::Bench {
+            filter,
+            quick,
+            only,
+            graph_tern_windows,
+            graph_tern_warmup,
+            graph_tern_steps,
+            data_dir,
+        } => {
+            if !matches!(only.as_str(), "all" | "gru" | "graph-tern") {
+                anyhow::bail!("--only {only}: expected all, gru or graph-tern");
+            }
+            if only != "graph-tern" {
+                bench::run(filter.as_deref(), quick)?;
+            }
+            if only != "gru" {
+                bench::run_graph_tern(
+                    &data_dir,
+                    graph_tern_windows,
+                    graph_tern_warmup,
+                    graph_tern_steps,
+                )?;
+            }
+            Ok(())
+        }
+        Command::BenchGraphTern {
+            variant,
+            windows,
+            warmup,
+            steps,
+            data_dir,
+        } => bench::graph_tern_probe(&data_dir, &variant, windows, warmup, steps),
         Command::BenchMemory { backend, variant } => bench::memory_probe(&backend, &variant),
         Command::Reproduce(r) => {
             let target = reproduce::target(&r.target)?;

@@ -66,7 +66,7 @@ mod tests;
 use std::path::PathBuf;
 
 pub use eval::{EvalConfig, EvalReport, Protocol, evaluate, evaluate_checkpoint};
-pub use model::{GraphTern, GraphTernConfig, GraphTernLoss, PackedObs, Refined};
+pub use model::{GraphTern, GraphTernConfig, GraphTernLoss, NoisyAnchor, PackedObs, Refined};
 pub use predictor::{GraphTernFeatures, SswnpDefaults, paper_sswnp_defaults};
 pub use train::GraphTernTrainingConfig;
 pub use weights::load_checkpoint;

@@ -58,6 +58,27 @@ pub struct GraphTernConfig {
     /// Refinement squared errors above this (m²) are dropped in training (outlier rejection).
     #[config(default = 1.0)]
     pub outlier_threshold: f64,
+    /// Where SSWNP's noisy view is anchored (see [`NoisyAnchor`]).
+    #[config(default = "NoisyAnchor::Clean")]
+    pub noisy_anchor: NoisyAnchor,
+}
+
+/// How the noisy view of SSWNP (`X̃ = X + Φ`) relates its prediction to the ground truth.
+///
+/// The original model anchors everything at the last observed position: the GMM targets and
+/// the guided-sampling centre are future displacements measured from it, and the refinement
+/// integrates the sampled displacements from it. On the noisy view that point is itself noisy.
+/// Measuring the targets from the clean point but integrating from the noisy one (the port's
+/// first version) leaves the noisy view an endpoint error of `Φ[T_obs−1]`, of order ω, that no
+/// model can remove; the two consistent choices are these.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum NoisyAnchor {
+    /// Targets and the refinement's starting point are both the **clean** last observed
+    /// position (the noisy view only changes the network's input, as in the SSAGCN port).
+    Clean,
+    /// Targets and the starting point are both the **noisy** last observed position (the
+    /// original run on noisy inputs, with the ground truth measured from where it starts).
+    Noisy,
 }
 
 /// Graph-TERN: the control-point branch (ST-MRGCN → 6 `epcnn` → 3 GMMs of 8 components) and
@@ -88,6 +109,9 @@ pub struct GraphTern {
     pub drop_edge_keep: f64,
     /// Outlier threshold (m²).
     pub outlier_threshold: f64,
+    /// Anchoring of SSWNP's noisy view.
+    #[module(skip)]
+    pub noisy_anchor: NoisyAnchor,
 }
 
 impl GraphTernConfig {
@@ -135,6 +159,7 @@ impl GraphTernConfig {
             samples: self.samples,
             drop_edge_keep: self.drop_edge_keep,
             outlier_threshold: self.outlier_threshold,
+            noisy_anchor: self.noisy_anchor,
         }
     }
 }
@@ -354,6 +379,23 @@ impl GraphTern {
         drop_edge: bool,
         draws: &mut R,
     ) -> Refined {
+        self.refine_from(obs, obs.last(), endpoints, drop_edge, draws)
+    }
+
+    /// [`Self::refine`] integrating the endpoints from `anchor` instead of the observation's
+    /// own last position (SSWNP's noisy view with [`NoisyAnchor::Clean`]).
+    ///
+    /// # Shapes
+    /// - `anchor`: `[P, 2]`
+    /// - `endpoints`: `[S, P, 2]`
+    pub fn refine_from<R: Draws>(
+        &self,
+        obs: &PackedObs,
+        anchor: Tensor<2>,
+        endpoints: Tensor<3>,
+        drop_edge: bool,
+        draws: &mut R,
+    ) -> Refined {
         let layout = &obs.layout;
         let [s, p, _] = endpoints.dims();
         let t = self.pred_len;
@@ -371,8 +413,8 @@ impl GraphTern {
         let endpoints = endpoints.mask_fill(bad.clone().expand([s, p, 2]), 0.0);
         let bad: Tensor<4, Bool> = bad.unsqueeze_dim::<4>(1).expand([s, t, p, 2]);
         let v_pred = endpoints.unsqueeze_dim::<4>(1).expand([s, t, p, 2]); // [S, T, P, 2]
-        let initial =
-            v_pred.clone().cumsum(1) + obs.last().unsqueeze_dim::<3>(0).unsqueeze_dim::<4>(0);
+        let initial = v_pred.clone().cumsum(1)
+            + anchor.detach().unsqueeze_dim::<3>(0).unsqueeze_dim::<4>(0);
         let initial = initial.detach();
         let pred_adj = GroupAdjacency::build(initial.clone(), v_pred.clone(), layout);
         let adj = obs.adj.clone().cat_time(pred_adj);
@@ -415,8 +457,9 @@ impl GraphTern {
     ///
     /// # Shapes
     /// - `features`: `F`, `[1, 16, T_obs, P]`
-    /// - `anchor`: the reference of future displacements (the clean last observed position),
-    ///   `[P, 2]`
+    /// - `anchor`: the reference of future displacements and the starting point of the
+    ///   refinement (the view's own last observed position, or the clean one for SSWNP's noisy
+    ///   view with [`NoisyAnchor::Clean`]), `[P, 2]`
     /// - `future`: ground truth, absolute, `[P, T_pred, 2]`
     pub fn loss_from_features<R: Draws>(
         &self,
@@ -429,7 +472,7 @@ impl GraphTern {
     ) -> GraphTernLoss {
         let layout = &obs.layout;
         let [p, _, _] = future.dims();
-        let rel = future_rel(future.clone(), anchor.reshape([p, 1, 2]), 1);
+        let rel = future_rel(future.clone(), anchor.clone().reshape([p, 1, 2]), 1);
         let (_, gmm) = self.control_points(features, layout);
         let (endpoints, valid) = if training {
             let dest = rel.clone().mean_dim(1).reshape([p, 2]);
@@ -439,7 +482,7 @@ impl GraphTern {
             let valid = Tensor::ones([self.samples, p], &e.device());
             (e, valid)
         };
-        let refined = self.refine(obs, endpoints, training, draws);
+        let refined = self.refine_from(obs, anchor, endpoints, training, draws);
         self.window_losses(&gmm, &refined, valid, future, rel, layout, training)
     }
 }

@@ -11,11 +11,11 @@
 //! lives on an autodiff device, as for Burn's `Dropout`.
 //!
 //! SSWNP's noisy view: the wrapper adds `Φ` to the absolute observed positions; `encode`
-//! rebuilds displacements and the graph from them, so `fe(X̃)` sees the noisy graph. The target
-//! keeps its clean reference: [`Predictor::encode_views`] carries the clean last observed
-//! position into the noisy features, and the loss measures future displacements (the GMM
-//! targets and the guided centre) from it, while the prediction itself is anchored at the
-//! noisy last position, as in the original run on noisy inputs.
+//! rebuilds displacements and the graph from them, so `fe(X̃)` sees the noisy graph. The
+//! anchor (the reference of the GMM targets and the guided centre, and the refinement's
+//! starting point) is the same point for both, chosen by [`NoisyAnchor`]: with `Clean` (the
+//! default) [`Predictor::encode_views`] carries the clean last observed position into the noisy
+//! features; with `Noisy` the noisy view keeps its own (noisy) last position.
 
 use std::sync::Arc;
 
@@ -25,7 +25,7 @@ use sswnp::{Observed, Predictor, SceneBatch, Target};
 use super::augment::{apply_transforms, draw_transforms};
 use super::draws::DeviceDraws;
 use super::layout::Layout;
-use super::model::{GraphTern, PackedObs};
+use super::model::{GraphTern, NoisyAnchor, PackedObs};
 
 /// What [`GraphTern::encode`](Predictor::encode) hands to `decode` and `loss`.
 #[derive(Clone, Debug)]
@@ -34,7 +34,8 @@ pub struct GraphTernFeatures {
     pub obs: PackedObs,
     /// `Θ_fe` output `F`, `[1, 16, T_obs, P]`.
     pub fe: Tensor<4>,
-    /// Last observed position of the clean view, the reference of future displacements,
+    /// The reference of future displacements and the refinement's starting point: this view's
+    /// last observed position, or for SSWNP's noisy view the clean one ([`NoisyAnchor`]),
     /// `[P, 2]`.
     pub anchor: Tensor<2>,
     /// Training mode.
@@ -189,7 +190,9 @@ impl Predictor for GraphTern {
     ) -> (GraphTernFeatures, GraphTernFeatures) {
         let c = self.encode(clean);
         let mut n = self.encode(noisy);
-        n.anchor = c.anchor.clone();
+        if self.noisy_anchor == NoisyAnchor::Clean {
+            n.anchor = c.anchor.clone();
+        }
         (c, n)
     }
 }
