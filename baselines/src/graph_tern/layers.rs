@@ -11,7 +11,8 @@ use burn::prelude::*;
 use burn::tensor::module::conv2d;
 use burn::tensor::ops::ConvOptions;
 
-use super::adjacency::RELATIONS;
+use super::adjacency::{GroupAdjacency, RELATIONS, propagate};
+use super::draws::Draws;
 use super::layout::Layout;
 
 /// Configuration of [`StMrgcn`].
@@ -91,61 +92,73 @@ impl StMrgcnConfig {
 }
 
 impl StMrgcn {
+    /// The block on a sequence of time segments, each with its own input frames and graph
+    /// (the refinement's 8 observed frames, shared by all samples, and 12 predicted ones).
+    /// The inputs are data: no gradient flows to them (as in Graph-TERN, where both GCNs read
+    /// displacements). DropEdge is drawn per segment, group, sample, frame, relation and pair.
+    ///
     /// # Shapes
-    /// - `x`: `[B, C_in, T, P]` (NCTV, packed pedestrians)
-    /// - `adj`: per group of `layout`, the normalised `[B or 1, G, R, T, N, N]`
-    /// - returns `[B, C_out, T, P]`
-    pub fn forward(&self, x: Tensor<4>, adj: &[Tensor<6>], layout: &Layout) -> Tensor<4> {
-        let res = match &self.residual {
-            Some(conv) => conv.forward(x.clone()),
-            None => x.clone(),
-        };
-        let y = self.gcn.forward(x, adj, layout);
-        self.tcn_conv.forward(self.tcn_act.forward(y)) + res
+    /// - `segments`: `(x, graph)` with `x` `[1 or B, C_in, T_s, P]` and the graph's frames
+    ///   `T_s`; the segments' frames add up to `T`
+    /// - returns `[B, C_out, T, P]` with `B = batch`
+    pub fn forward<R: Draws>(
+        &self,
+        segments: &[(Tensor<4>, &GroupAdjacency)],
+        drop_edge_keep: Option<f64>,
+        batch: usize,
+        layout: &Layout,
+        draws: &mut R,
+    ) -> Tensor<4> {
+        let mut qs = Vec::with_capacity(segments.len());
+        let mut res = Vec::with_capacity(segments.len());
+        for (x, adj) in segments {
+            let x = x.clone().detach();
+            let q = propagate(adj, x.clone(), drop_edge_keep, batch, layout, draws);
+            qs.push(to_batch(q, batch));
+            let r = match &self.residual {
+                Some(conv) => conv.forward(x),
+                None => x,
+            };
+            res.push(to_batch(r, batch));
+        }
+        let y = self.gcn.forward(Tensor::cat(qs, 2));
+        self.tcn_conv.forward(self.tcn_act.forward(y)) + Tensor::cat(res, 2)
+    }
+}
+
+/// Broadcasts a batch-1 tensor to `batch`.
+fn to_batch(x: Tensor<4>, batch: usize) -> Tensor<4> {
+    let [b, c, t, p] = x.dims();
+    if b == batch {
+        x
+    } else {
+        x.expand([batch, c, t, p])
     }
 }
 
 impl MrGcn {
-    /// `y[b,c,t,w] = Σ_r Σ_v Â[b,r,t,w,v] · conv(x)[b,r,c,t,v]`, per window.
+    /// `y[b,c,t,w] = Σ_r Σ_v Â[b,r,t,w,v] · conv(x)[b,r,c,t,v]`, per window, from the graph
+    /// half `q = Â_r [x; 1]` of [`propagate`]: since the 1×1 convolution is linear,
+    /// `Σ_r Â_r (W_r x + b_r) = Σ_r (W_r, b_r) · q_r`, one 1×1 convolution of `q` by the weight
+    /// and bias of `conv` arranged as `[C_out, R·(C_in + 1)]`.
     ///
     /// # Shapes
-    /// - `x`: `[B, C_in, T, P]`
+    /// - `q`: `[B, R·(C_in+1), T, P]`
     /// - returns `[B, C_out, T, P]`
-    pub fn forward(&self, x: Tensor<4>, adj: &[Tensor<6>], layout: &Layout) -> Tensor<4> {
-        let y = self.conv.forward(x);
-        let [b, _, t, _] = y.dims();
+    pub fn forward(&self, q: Tensor<4>) -> Tensor<4> {
+        let w = self.conv.weight.val(); // [R·C, C_in, 1, 1]
+        let [_, cin, _, _] = w.dims();
         let (r, c) = (self.relations, self.out_channels);
         debug_assert_eq!(r, RELATIONS);
-        let parts: Vec<Tensor<4>> = layout
-            .groups()
-            .iter()
-            .zip(adj)
-            .map(|(g, a)| {
-                let (gw, n) = (g.windows, g.n);
-                // [B, R·C, T, G·N] -> [B, G, T, R, N(v), C] -> [B·G·T, R·N, C]
-                let yg = y
-                    .clone()
-                    .narrow(3, g.offset, g.len())
-                    .reshape([b, r, c, t, gw, n])
-                    .permute([0, 4, 3, 1, 5, 2])
-                    .reshape([b * gw * t, r * n, c]);
-                // [B', G, R, T, N(w), N(v)] -> [B, G, T, N(w), R, N(v)] -> [B·G·T, N, R·N]
-                let a = if a.dims()[0] != b {
-                    a.clone().expand([b, gw, r, t, n, n])
-                } else {
-                    a.clone()
-                };
-                let a = a
-                    .permute([0, 1, 3, 4, 2, 5])
-                    .reshape([b * gw * t, n, r * n]);
-                // [B·G·T, N(w), C] -> [B, G, T, N, C] -> [B, C, T, G, N] -> [B, C, T, G·N]
-                a.matmul(yg)
-                    .reshape([b, gw, t, n, c])
-                    .permute([0, 4, 2, 1, 3])
-                    .reshape([b, c, t, gw * n])
-            })
-            .collect();
-        Tensor::cat(parts, 3)
+        let w = w.reshape([r, c, cin]);
+        let b = match &self.conv.bias {
+            Some(b) => b.val().reshape([r, c, 1]),
+            None => Tensor::zeros([r, c, 1], &w.device()),
+        };
+        let wk = Tensor::cat(vec![w, b], 2)
+            .permute([1, 0, 2])
+            .reshape([c, r * (cin + 1), 1, 1]);
+        conv2d(q, wk, None, ConvOptions::new([1, 1], [0, 0], [1, 1], 1))
     }
 }
 
@@ -231,53 +244,37 @@ impl PedCnn {
     }
 }
 
-/// A square `k×k` conv with replicate padding `k/2` on both spatial axes: axis 2 is padded by
-/// repeating its edge rows, axis 3 (pedestrians) per window.
+/// A `kh×kw` conv with replicate padding `kh/2`, `kw/2` on both spatial axes: axis 2 is padded
+/// by repeating its edge rows, axis 3 (pedestrians) per window.
 ///
-/// The pedestrian axis is never padded: the `k×k` kernel is split into its `k` columns, one
-/// `(k, 1)` conv computes all of them at once (`k·C_out` output channels), and each column's
-/// output is read at the pedestrian `p + dx` clamped to `p`'s window ([`Layout::shifted`]) and
-/// summed. That is exactly a replicate-padded cross-correlation per window, with no work spent
-/// on padding columns (a padded layout would add `k−1` columns per window, 3× the real ones
-/// for ETH-UCY's typical 3–4 pedestrians and the 7×7 kernel).
+/// One gather builds a replicate-padded copy of the plane in which every window carries its own
+/// `kw/2` edge columns on each side ([`Layout::replicate_padding`]), one valid convolution runs
+/// over it, and one gather reads the real pedestrians back. That is exactly a replicate-padded
+/// cross-correlation per window. (Shifting the output per kernel column instead costs one
+/// full-size scatter per column in the backward pass.)
 ///
 /// # Shapes
 /// - `x`: `[B, C_in, H, P]`
 /// - returns `[B, C_out, H, P]`
 pub fn replicate_conv(conv: &Conv2d, x: Tensor<4>, layout: &Layout) -> Tensor<4> {
     let [kh, kw] = conv.kernel_size;
-    let (h, w) = (kh / 2, kw / 2);
-    let rows = x.dims()[2];
-    let idx: Vec<i64> = (0..rows + 2 * h)
-        .map(|i| i.saturating_sub(h).min(rows - 1) as i64)
-        .collect();
-    let idx = Tensor::<1, Int>::from_data(TensorData::new(idx, [rows + 2 * h]), &x.device());
-    let x = x.select(2, idx);
-    let weight = conv.weight.val(); // [C_out, C_in, kh, kw]
-    let [co, ci, _, _] = weight.dims();
-    let columns = weight.permute([3, 0, 1, 2]).reshape([kw * co, ci, kh, 1]);
-    let z = conv2d(
-        x,
-        columns,
-        None,
+    let [b, ci, rows, p] = x.dims();
+    let pad = layout.replicate_padding(rows, kh / 2, kw / 2);
+    // 2-D selects: Flex's N-D select indexes element by element with a division per axis.
+    let xp = x
+        .reshape([b * ci, rows * p])
+        .select(1, pad.gather.clone())
+        .reshape([b, ci, rows + 2 * (kh / 2), pad.width]);
+    let y = conv2d(
+        xp,
+        conv.weight.val(),
+        conv.bias.as_ref().map(|b| b.val()),
         ConvOptions::new([1, 1], [0, 0], [1, 1], 1),
-    ); // [B, kw·C_out, H, P]
-    let mut y: Option<Tensor<4>> = None;
-    for dx in 0..kw {
-        let part = z
-            .clone()
-            .narrow(1, dx * co, co)
-            .select(3, layout.shifted(dx as isize - w as isize));
-        y = Some(match y {
-            Some(acc) => acc + part,
-            None => part,
-        });
-    }
-    let y = y.expect("kernel width >= 1");
-    match &conv.bias {
-        Some(b) => y + b.val().reshape([1, co, 1, 1]),
-        None => y,
-    }
+    ); // [B, C_out, H, width - 2·(kw/2)]
+    let [_, co, _, wout] = y.dims();
+    y.reshape([b * co, rows * wout])
+        .select(1, pad.back.clone())
+        .reshape([b, co, rows, p])
 }
 
 #[cfg(test)]
@@ -301,6 +298,34 @@ mod tests {
             .select(2, clamp(rows, kh / 2))
             .select(3, clamp(cols, kw / 2));
         conv.forward(x)
+    }
+
+    #[test]
+    fn replicate_conv_has_the_gradient_of_explicit_replicate_padding() {
+        let device = Device::flex().autodiff();
+        let mut d = HostDraws::new(8);
+        let conv = Conv2dConfig::new([3, 2], [5, 5]).init(&device);
+        let layout = Layout::new(&[2, 4, 1, 4], 4, &device);
+        let x = d.normal([2, 3, 6, layout.total()], &device).require_grad();
+        let weights = d.normal([2, 2, 6, layout.total()], &device);
+        let got = (replicate_conv(&conv, x.clone(), &layout) * weights.clone()).sum();
+        let g_got = got.backward();
+        let mut want = Vec::new();
+        for (&n, &off) in layout.counts().iter().zip(layout.offsets()) {
+            let y = reference(&conv, x.clone().narrow(3, off, n));
+            want.push((y * weights.clone().narrow(3, off, n)).sum());
+        }
+        let g_want = Tensor::cat(want, 0).sum().backward();
+        let gx = (x.grad(&g_got).unwrap() - x.grad(&g_want).unwrap())
+            .abs()
+            .max()
+            .into_scalar::<f32>();
+        let w = conv.weight.val();
+        let gw = (w.grad(&g_got).unwrap() - w.grad(&g_want).unwrap())
+            .abs()
+            .max()
+            .into_scalar::<f32>();
+        assert!(gx < 1e-4 && gw < 1e-4, "input grad {gx}, weight grad {gw}");
     }
 
     #[test]

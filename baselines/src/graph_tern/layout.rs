@@ -42,6 +42,19 @@ impl Group {
     }
 }
 
+/// Index maps of [`Layout::replicate_padding`].
+#[derive(Clone, Debug)]
+pub struct ReplicatePadding {
+    /// Columns of the padded plane (`Σ_w (N_w + 2·hc)`).
+    pub width: usize,
+    /// For each entry of the padded `(H + 2·hr) × width` plane, its source in the flattened
+    /// `H × P` plane.
+    pub gather: Tensor<1, Int>,
+    /// For each entry of the flattened `H × P` result, its position in the flattened
+    /// `H × (width − 2·hc)` output of the valid convolution.
+    pub back: Tensor<1, Int>,
+}
+
 /// How the windows of a batch sit on the packed pedestrian axis.
 #[derive(Clone, Debug)]
 pub struct Layout {
@@ -205,6 +218,45 @@ impl Layout {
             "pedestrian-axis shift {d} outside ±{m}"
         );
         self.shifts[(d + m) as usize].clone()
+    }
+
+    /// Index maps of a replicate-padded copy of an `(H, P)` plane for a `(2·hr+1)×(2·hc+1)`
+    /// convolution ([`super::layers::replicate_conv`]): every window gets `hc` copies of its
+    /// first and last pedestrian on either side, the rows `hr` copies of the first and last
+    /// row, and a valid convolution over the copy gives each window its own replicate-padded
+    /// result.
+    pub fn replicate_padding(&self, rows: usize, hr: usize, hc: usize) -> ReplicatePadding {
+        let mut cols = Vec::new(); // padded column -> packed pedestrian
+        let mut starts = Vec::with_capacity(self.counts.len());
+        for (&n, &off) in self.counts.iter().zip(&self.offsets) {
+            starts.push(cols.len());
+            if n == 0 {
+                continue;
+            }
+            let (n, hc) = (n as isize, hc as isize);
+            cols.extend((-hc..n + hc).map(|j| off + j.clamp(0, n - 1) as usize));
+        }
+        let width = cols.len();
+        let p = self.total;
+        let mut gather = Vec::with_capacity((rows + 2 * hr) * width);
+        for i in 0..rows + 2 * hr {
+            let src = i.saturating_sub(hr).min(rows.saturating_sub(1));
+            gather.extend(cols.iter().map(|&c| (src * p + c) as i64));
+        }
+        let wout = width.saturating_sub(2 * hc);
+        let mut back = vec![0i64; rows * p];
+        for t in 0..rows {
+            for ((&n, &off), &start) in self.counts.iter().zip(&self.offsets).zip(&starts) {
+                for j in 0..n {
+                    back[t * p + off + j] = (t * wout + start + j) as i64;
+                }
+            }
+        }
+        ReplicatePadding {
+            width,
+            gather: int_tensor(gather, &self.device),
+            back: int_tensor(back, &self.device),
+        }
     }
 
     /// Sums each window's entries of `x`, per row.

@@ -241,8 +241,7 @@ impl GraphTern {
         let x = obs.rel.clone().permute([2, 1, 0]).unsqueeze_dim::<4>(0); // [1, 2, T, P]
         let mut x = x;
         for block in &self.tp_mrgcns {
-            let adj = obs.adj.normalized(keep, draws);
-            x = block.forward(x, &adj, &obs.layout);
+            x = block.forward(&[(x, &obs.adj)], keep, 1, &obs.layout, draws);
         }
         x
     }
@@ -417,20 +416,21 @@ impl GraphTern {
             + anchor.detach().unsqueeze_dim::<3>(0).unsqueeze_dim::<4>(0);
         let initial = initial.detach();
         let pred_adj = GroupAdjacency::build(initial.clone(), v_pred.clone(), layout);
-        let adj = obs.adj.clone().cat_time(pred_adj);
         let keep = drop_edge.then_some(self.drop_edge_keep);
-        let rel_obs = obs
-            .rel
-            .clone()
-            .swap_dims(0, 1)
-            .unsqueeze_dim::<4>(0)
-            .expand([s, self.obs_len, p, 2]);
-        let v = Tensor::cat(vec![rel_obs, v_pred], 1).detach(); // [S, 20, P, 2]
-        let mut x = v.permute([0, 3, 1, 2]); // NCTV [S, 2, 20, P]
-        for block in &self.st_mrgcns {
-            let a = adj.normalized(keep, draws);
-            x = block.forward(x, &a, layout);
-        }
+        // The 20-frame input and graph as two segments: the observed frames (the same for
+        // every sample, so neither is repeated S times) and the predicted ones.
+        let x_obs = obs.rel.clone().permute([2, 1, 0]).unsqueeze_dim::<4>(0); // [1, 2, 8, P]
+        let x_pred = v_pred.detach().permute([0, 3, 1, 2]); // [S, 2, 12, P]
+        let mut blocks = self.st_mrgcns.iter();
+        let first = blocks.next().expect("one refinement ST-MRGCN block");
+        let x = first.forward(
+            &[(x_obs, &obs.adj), (x_pred, &pred_adj)],
+            keep,
+            s,
+            layout,
+            draws,
+        ); // NCTV [S, 16, 20, P]
+        debug_assert!(blocks.next().is_none(), "n_trgcn = 1");
         let mut x = x.swap_dims(1, 2); // NTCV [S, 20, 16, P]
         for block in &self.trcnns {
             x = block.forward(x, layout);

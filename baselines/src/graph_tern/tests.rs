@@ -272,7 +272,10 @@ fn one_training_step_has_the_finite_difference_gradient() {
             sum: 0.0,
         };
         model.visit(&mut dir);
-        let eps = 1e-3f32;
+        // Central differences carry an O(eps²) truncation error from the loss's curvature
+        // (measured on tpcnns: 2.5 % at eps 1e-3, 1.2 % at 3e-4, 0.3 % at 1e-4); 2e-4 keeps it
+        // well below the 2 % tolerance while the f32 rounding of a loss of ~70 stays ~0.02.
+        let eps = 2e-4f32;
         let eval = |sign: f32| -> f64 {
             let m = model.valid().map(&mut Perturb {
                 prefix,
