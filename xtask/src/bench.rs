@@ -178,8 +178,12 @@ pub struct GraphTernProbe {
     pub train_windows: usize,
     /// Pedestrians of the whole training part.
     pub train_pedestrians: usize,
-    /// Timed steps (after the warm-up), ms each.
+    /// Timed steps (after the warm-up), wall ms each.
     pub step_ms: Vec<f64>,
+    /// The same steps' CPU time of this process (user + system, all threads), ms each: less
+    /// sensitive than the wall time to other processes sharing the cores.
+    #[serde(default)]
+    pub step_cpu_ms: Vec<f64>,
     /// VmHWM before the first step (MiB).
     pub rss_before_mib: f64,
     /// VmHWM after the last step (MiB).
@@ -220,8 +224,10 @@ pub fn graph_tern_probe(
     let mut opt = SgdConfig::new().init();
     let before = vm_hwm_mib();
     let mut step_ms = Vec::new();
+    let mut step_cpu_ms = Vec::new();
     for i in 0..warmup + steps {
         let start = std::time::Instant::now();
+        let cpu0 = cpu_ms();
         let l = model.forward_train(batch.clone());
         let g = GradientsParams::from_grads(l.total.backward(), &model);
         model = opt.step(1e-4, model.clone(), g);
@@ -229,6 +235,7 @@ pub fn graph_tern_probe(
         let _ = l.clean.into_scalar::<f32>();
         if i >= warmup {
             step_ms.push(start.elapsed().as_secs_f64() * 1e3);
+            step_cpu_ms.push(cpu_ms() - cpu0);
         }
     }
     let probe = GraphTernProbe {
@@ -239,11 +246,28 @@ pub fn graph_tern_probe(
         train_windows: all.len(),
         train_pedestrians: all.iter().map(|s| s.agents).sum(),
         step_ms,
+        step_cpu_ms,
         rss_before_mib: before,
         rss_peak_mib: vm_hwm_mib(),
     };
     println!("{}", serde_json::to_string(&probe)?);
     Ok(())
+}
+
+/// CPU time of this process so far (user + system), ms, from `/proc/self/stat` (NaN elsewhere).
+fn cpu_ms() -> f64 {
+    let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    // Fields after the command name (which may hold spaces) start after the last ')'.
+    let rest = s.rsplit_once(')').map_or("", |(_, r)| r);
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // utime and stime are fields 14 and 15 of the line, 12 and 13 after the name and state.
+    match (f.get(11), f.get(12)) {
+        (Some(u), Some(st)) => {
+            let ticks = u.parse::<f64>().unwrap_or(f64::NAN) + st.parse::<f64>().unwrap_or(f64::NAN);
+            ticks * 10.0 // USER_HZ is 100 on Linux
+        }
+        _ => f64::NAN,
+    }
 }
 
 fn median(v: &[f64]) -> f64 {
@@ -293,8 +317,16 @@ pub fn run_graph_tern(data_dir: &Path, windows: usize, warmup: usize, steps: usi
         std::thread::available_parallelism().map_or(1, |n| n.get()),
     );
     println!(
-        "{:<9} {:>11} {:>10} {:>11} {:>11} {:>11} {:>14} {:>14}",
-        "variant", "step (s)", "ms/ped", "windows/s", "peak MiB", "vs B", "eth epoch (min)", "512 epochs (h)"
+        "{:<9} {:>9} {:>12} {:>8} {:>10} {:>9} {:>7} {:>15} {:>14}",
+        "variant",
+        "step (s)",
+        "CPU s/step",
+        "ms/ped",
+        "windows/s",
+        "peak MiB",
+        "vs B",
+        "eth epoch (min)",
+        "512 epochs (h)"
     );
     let b_ms = median(&p0.step_ms);
     for p in &rows {
@@ -304,9 +336,10 @@ pub fn run_graph_tern(data_dir: &Path, windows: usize, warmup: usize, steps: usi
         // included).
         let epoch_s = per_ped * p.train_pedestrians as f64 / 1e3;
         println!(
-            "{:<9} {:>11.2} {:>10.2} {:>11.2} {:>11.0} {:>10.2}x {:>14.1} {:>14.1}",
+            "{:<9} {:>9.2} {:>12.2} {:>8.2} {:>10.2} {:>9.0} {:>6.2}x {:>15.1} {:>14.1}",
             p.variant,
             ms / 1e3,
+            median(&p.step_cpu_ms) / 1e3,
             per_ped,
             p.windows as f64 / (ms / 1e3),
             p.rss_peak_mib,
@@ -316,8 +349,9 @@ pub fn run_graph_tern(data_dir: &Path, windows: usize, warmup: usize, steps: usi
         );
     }
     println!(
-        "(epoch estimate: ms/ped × the training part's {} pedestrians in {} windows, training steps \
-         only, no validation)",
+        "(ms/ped, windows/s and the estimates use the wall time; CPU s/step is user + system time \
+         of all threads. Epoch estimate: ms/ped × the training part's {} pedestrians in {} \
+         windows, training steps only, no validation)",
         p0.train_pedestrians, p0.train_windows
     );
     Ok(())

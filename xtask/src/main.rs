@@ -2,6 +2,7 @@
 //! (`registry/`), the experiment configs (`experiment.rs`, `datasource.rs`) and the reproduce
 //! targets (`reproduce.rs`).
 
+mod anchor;
 mod bench;
 mod checkpoint;
 #[cfg(test)]
@@ -124,6 +125,33 @@ enum Command {
         warmup: usize,
         #[arg(long, default_value_t = 2)]
         steps: usize,
+        #[arg(long, env = "SSWNP_DATA_DIR", default_value = "data")]
+        data_dir: PathBuf,
+    },
+    /// Graph-TERN: the two anchorings of SSWNP's noisy view, a short run each from the same
+    /// start, scored on validation windows.
+    GraphTernAnchor {
+        #[arg(long, default_value = "zara1")]
+        split: String,
+        /// Official checkpoints (`<split>_best.pth`) to start from; seeded init when absent.
+        #[arg(long)]
+        checkpoint_dir: Option<PathBuf>,
+        #[arg(long, default_value_t = 128)]
+        train_windows: usize,
+        #[arg(long, default_value_t = 96)]
+        valid_windows: usize,
+        #[arg(long, default_value_t = 64)]
+        batch_windows: usize,
+        #[arg(long, default_value_t = 4)]
+        steps: usize,
+        #[arg(long, default_value_t = 1e-4)]
+        lr: f64,
+        #[arg(long, default_value_t = 0.1)]
+        omega: f64,
+        #[arg(long, default_value_t = 0.1)]
+        lambda: f64,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
         #[arg(long, env = "SSWNP_DATA_DIR", default_value = "data")]
         data_dir: PathBuf,
     },
@@ -448,6 +476,31 @@ fn main() -> Result<()> {
             }
             Ok(())
         }
+        Command::GraphTernAnchor {
+            split,
+            checkpoint_dir,
+            train_windows,
+            valid_windows,
+            batch_windows,
+            steps,
+            lr,
+            omega,
+            lambda,
+            seed,
+            data_dir,
+        } => anchor::run(&anchor::AnchorRun {
+            data_dir,
+            split,
+            checkpoint_dir: checkpoint_dir.or_else(|| Some(anchor::default_checkpoints())),
+            train_windows,
+            valid_windows,
+            batch_windows,
+            steps,
+            lr,
+            omega,
+            lambda,
+            seed,
+        }),
         Command::BenchGraphTern {
             variant,
             windows,

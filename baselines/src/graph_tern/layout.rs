@@ -4,13 +4,16 @@
 //! pedestrians of all windows of a batch are laid end to end on one axis `P = Σ N_w` ("packed"),
 //! windows sorted by size so that windows with the same `N` are contiguous ("groups"):
 //!
-//! * Convolutions that slide over the pedestrian axis use replicate padding. A pedestrian's
-//!   neighbour `d` places along is read through [`Layout::shifted`], clamped to its own
-//!   window, so each window sees exactly the values its own replicate padding would give, at
-//!   every layer, whatever its neighbours on the packed axis hold; there are no padding
-//!   positions at all (see [`super::layers::replicate_conv`]).
+//! * Convolutions that slide over the pedestrian axis use replicate padding. Each such
+//!   convolution gathers a padded copy of its input in which every window carries its own
+//!   replicated edge columns ([`Layout::replicate_padding`]), runs one valid convolution over
+//!   it and gathers the real pedestrians back, so each window sees exactly the values its own
+//!   replicate padding would give, whatever its neighbours on the packed axis hold (see
+//!   [`super::layers::replicate_conv`]).
 //! * The graph convolution and the adjacency only couple pedestrians of the same window: they
-//!   run per group as a batched matmul over `[G, N, N]` blocks, with no padding at all.
+//!   run per group as a batched matmul over `[G, N, N]` blocks, with no padding at all, on data
+//!   only (the graph and the layer's input carry no gradient; see
+//!   [`super::adjacency::propagate`]), so the backward pass never sees the groups.
 //!
 //! Everything else (time convolutions, 1×1 convolutions, the GMM, sampling, losses) is
 //! per pedestrian and runs on the packed axis directly.

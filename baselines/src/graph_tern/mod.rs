@@ -27,26 +27,40 @@
 //!    forward pass on a packed pedestrian axis ([`layout`]); pedestrian-axis convolutions see,
 //!    per window, exactly their own replicate padding, and the graph convolution runs per group
 //!    of equal-size windows. Tested equal to the one-window computation within 1e-5.
-//! 2. **Loss = sum over windows.** [`GraphTernLoss::total`] sums the per-window losses, so a
+//! 2. **Graph convolution reordered.** The original convolves the input to `R·C_out` channels,
+//!    then multiplies by the normalised graph. Here the graph multiplies the input (and a
+//!    channel of ones, for the bias) first and the 1×1 convolution comes last
+//!    ([`adjacency::propagate`], [`layers::MrGcn`]): the same linear map, summed in another
+//!    order (differences of float rounding, ~1e-7), with `D^{-1/2}(A+I)D^{-1/2}` never
+//!    materialised and no graph in the backward pass. Tested against the explicit form.
+//! 3. **Loss = sum over windows.** [`GraphTernLoss::total`] sums the per-window losses, so a
 //!    batch of 128 windows with SGD at lr 1e-4 is the original's "accumulate (sum) 128
 //!    backward passes, then step". A window whose loss is not finite contributes 0 (the
 //!    original skips its backward); its gradient is masked, not recomputed without it.
-//! 3. **Random numbers** come from Burn's device RNG (or [`draws::HostDraws`]), not from
+//! 4. **Random numbers** come from Burn's device RNG (or [`draws::HostDraws`]), not from
 //!    PyTorch's generators: the same distributions, different streams. Categorical draws use
 //!    inverse-CDF sampling on the softmax weights.
-//! 4. **Mixture log-weights** are `log_softmax(π)`. PyTorch's `Categorical(probs=...)` clamps
+//! 5. **Mixture log-weights** are `log_softmax(π)`. PyTorch's `Categorical(probs=...)` clamps
 //!    probabilities to `[ε, 1-ε]` (ε = 1.19e-7) before taking the log; the two differ only
 //!    for components with weight below 1.2e-7.
-//! 5. **Top-4 pruning** keeps every component tied with the 4th-heaviest (the original's
+//! 6. **Top-4 pruning** keeps every component tied with the 4th-heaviest (the original's
 //!    argsort breaks ties arbitrarily); the most-diverse-round selection uses "minimum over the
 //!    other samples" for `kthvalue(k=2)`, which is the same value.
-//! 6. **Displacements** are derived from f32 positions; the loader computes them in f64 and
+//! 7. **Displacements** are derived from f32 positions; the loader computes them in f64 and
 //!    casts (differences ~1e-7 m).
-//! 7. Only one control-point and one refinement ST-MRGCN block are built (`n_epgcn = n_trgcn
+//! 8. Only one control-point and one refinement ST-MRGCN block are built (`n_epgcn = n_trgcn
 //!    = 1`, as in every checkpoint); `epcnn`'s unused residual kinds are not implemented.
-//! 8. The DropEdge masks of the two GCNs and of the refinement's 20-frame graph are drawn per
+//! 9. The DropEdge masks of the two GCNs and of the refinement's 20-frame graph are drawn per
 //!    sample, as in the original; the unused `st_mrgcn.prelu` parameters are kept so the
 //!    parameter count (48,572) and the checkpoint keys match.
+//! 10. **SSWNP's noisy view** (no original exists): the wrapper adds `Φ` to the absolute observed
+//!    positions and the graph and displacements are rebuilt from them. The GMM targets, the
+//!    guided centre and the refinement's starting point are all measured from one anchor,
+//!    [`NoisyAnchor`] in [`GraphTernConfig`]: the clean last observed position (`Clean`, the
+//!    default: the noisy view only perturbs the network's input, as in the SSAGCN port) or the
+//!    noisy one (`Noisy`). The first version mixed them (targets from the clean point, the
+//!    refinement from the noisy one), which leaves the noisy view an endpoint error of
+//!    `Φ[T_obs−1]` that no model can remove.
 
 pub mod adjacency;
 pub mod augment;

@@ -173,7 +173,7 @@ pub struct PackedObs {
     pub abs: Tensor<3>,
     /// Displacements inside the window (`rel[0] = 0`), `[P, T_obs, 2]`.
     pub rel: Tensor<3>,
-    /// Raw graph, `[1, G, 4, T_obs, N, N]` per group.
+    /// Raw graph, `[1, G, T_obs, 4, N, N]` per group.
     pub adj: GroupAdjacency,
 }
 
