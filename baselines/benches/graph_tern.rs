@@ -4,11 +4,14 @@
 //! One measured iteration trains on the same `WINDOWS` windows: either one packed forward +
 //! backward + SGD step ("batched"), or one forward + backward per window with the gradients
 //! summed, then one SGD step ("one_at_a_time", what `train.py` does). Criterion's throughput
-//! line gives windows per second; time per window = iteration time / `WINDOWS`. Windows: the
-//! first `WINDOWS` of the ETH split's training part (SSWNP_DATA_DIR, relative to the repository
-//! root), else the test fixture's 18 real windows, cycled.
+//! line gives windows per second; time per window = iteration time / `WINDOWS`. Windows:
+//! `WINDOWS` drawn evenly over the ETH split's training part (SSWNP_DATA_DIR, relative to the
+//! repository root; the first windows of the part are small hotel-like ones and would flatter
+//! the figure), else the test fixture's 18 real windows, cycled.
 //!
-//! `cargo bench --profile dev -p sswnp-baselines --bench graph_tern`
+//! `cargo bench --profile dev -p sswnp-baselines --bench graph_tern`. The full-size figure
+//! (128 windows per step, ms per pedestrian, peak memory, epoch estimates) is
+//! `cargo xtask bench --only graph-tern`.
 
 use std::path::Path;
 
@@ -19,14 +22,18 @@ use sswnp::{Predictor, Scene, SceneBatcher, SswnpConfig};
 use sswnp_baselines::graph_tern::{GraphTern, GraphTernConfig, paper_sswnp_defaults};
 use sswnp_datasets::eth_ucy::{EthSplit, EthUcyConfig, Part, load_part};
 
-const WINDOWS: usize = 32;
+const WINDOWS: usize = 16;
 
 fn windows() -> (Vec<Scene>, &'static str) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     if let Some(dir) = sswnp_datasets::data_dir::data_dir_from_env(&root)
         && let Ok(part) = load_part(&dir, EthSplit::Eth, Part::Train, &EthUcyConfig::default())
     {
-        return (part.scenes.into_iter().take(WINDOWS).collect(), "eth-train");
+        let n = part.scenes.len();
+        let picked = (0..WINDOWS.min(n))
+            .map(|i| part.scenes[i * n / WINDOWS.min(n)].clone())
+            .collect();
+        return (picked, "eth-train, evenly spaced");
     }
     let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/eth_ucy_excerpt");
     let scenes =

@@ -199,18 +199,24 @@ pub fn graph_tern_probe(
     windows: usize,
     warmup: usize,
     steps: usize,
+    device: Option<&str>,
 ) -> Result<()> {
     use burn::optim::SgdConfig;
     use sswnp_baselines::graph_tern::GraphTernConfig;
     use sswnp_datasets::eth_ucy::{EthSplit, EthUcyConfig, Part, load_part};
-    let part = load_part(data_dir, EthSplit::Eth, Part::Train, &EthUcyConfig::default())
-        .with_context(|| format!("eth training windows under {}", data_dir.display()))?;
+    let part = load_part(
+        data_dir,
+        EthSplit::Eth,
+        Part::Train,
+        &EthUcyConfig::default(),
+    )
+    .with_context(|| format!("eth training windows under {}", data_dir.display()))?;
     let all = part.scenes;
     let picked: Vec<_> = evenly_spaced(all.len(), windows)
         .into_iter()
         .map(|i| all[i].clone())
         .collect();
-    let device = burn::prelude::Device::flex();
+    let (_, device) = crate::device::resolve(device)?;
     let ad = device.autodiff();
     ad.seed(0);
     let batch = SceneBatcher::default().batch_scenes(&picked, &ad);
@@ -263,7 +269,8 @@ fn cpu_ms() -> f64 {
     // utime and stime are fields 14 and 15 of the line, 12 and 13 after the name and state.
     match (f.get(11), f.get(12)) {
         (Some(u), Some(st)) => {
-            let ticks = u.parse::<f64>().unwrap_or(f64::NAN) + st.parse::<f64>().unwrap_or(f64::NAN);
+            let ticks =
+                u.parse::<f64>().unwrap_or(f64::NAN) + st.parse::<f64>().unwrap_or(f64::NAN);
             ticks * 10.0 // USER_HZ is 100 on Linux
         }
         _ => f64::NAN,
@@ -281,14 +288,27 @@ fn median(v: &[f64]) -> f64 {
 }
 
 /// Runs the Graph-TERN probe for B and B+SSWNP (fresh processes) and prints the table.
-pub fn run_graph_tern(data_dir: &Path, windows: usize, warmup: usize, steps: usize) -> Result<()> {
+pub fn run_graph_tern(
+    data_dir: &Path,
+    windows: usize,
+    warmup: usize,
+    steps: usize,
+    device: Option<&str>,
+) -> Result<()> {
     let exe = std::env::current_exe()?;
+    let (device_name, _) = crate::device::resolve(device)?;
     let mut rows = Vec::new();
     for variant in ["B", "B+SSWNP"] {
         let out = Command::new(&exe)
             .args(["bench-graph-tern", "--variant", variant])
+            .args(["--device", &device_name])
             .args(["--windows", &windows.to_string()])
-            .args(["--warmup", &warmup.to_string(), "--steps", &steps.to_string()])
+            .args([
+                "--warmup",
+                &warmup.to_string(),
+                "--steps",
+                &steps.to_string(),
+            ])
             .arg("--data-dir")
             .arg(data_dir)
             .output()?;
@@ -307,13 +327,15 @@ pub fn run_graph_tern(data_dir: &Path, windows: usize, warmup: usize, steps: usi
     println!(
         "\n== Graph-TERN train step (augment, forward, backward, SGD), eth training part: {} windows \
          drawn evenly of {}, {} pedestrians (max {} per window), one packed batch; median of {} \
-         step(s) after {} warm-up; Flex, {} thread(s) available; figures under the machine's load ==",
+         step(s) after {} warm-up; device {}, {} CPU thread(s) available; figures under the \
+         machine's load ==",
         p0.windows,
         p0.train_windows,
         p0.pedestrians,
         p0.max_per_window,
         steps,
         warmup,
+        device_name,
         std::thread::available_parallelism().map_or(1, |n| n.get()),
     );
     println!(

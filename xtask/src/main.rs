@@ -113,6 +113,9 @@ enum Command {
         /// Data directory (Graph-TERN bench).
         #[arg(long, env = "SSWNP_DATA_DIR", default_value = "data")]
         data_dir: PathBuf,
+        /// Device of the Graph-TERN bench (flex by default; e.g. wgpu with `--features wgpu`).
+        #[arg(long)]
+        device: Option<String>,
     },
     /// Graph-TERN train-step probe used by `bench` (one variant per process).
     #[command(hide = true)]
@@ -127,6 +130,8 @@ enum Command {
         steps: usize,
         #[arg(long, env = "SSWNP_DATA_DIR", default_value = "data")]
         data_dir: PathBuf,
+        #[arg(long)]
+        device: Option<String>,
     },
     /// Graph-TERN: the two anchorings of SSWNP's noisy view, a short run each from the same
     /// start, scored on validation windows.
@@ -459,6 +464,7 @@ fn main() -> Result<()> {
             graph_tern_warmup,
             graph_tern_steps,
             data_dir,
+            device,
         } => {
             if !matches!(only.as_str(), "all" | "gru" | "graph-tern") {
                 anyhow::bail!("--only {only}: expected all, gru or graph-tern");
@@ -472,6 +478,7 @@ fn main() -> Result<()> {
                     graph_tern_windows,
                     graph_tern_warmup,
                     graph_tern_steps,
+                    device.as_deref(),
                 )?;
             }
             Ok(())
@@ -507,7 +514,15 @@ fn main() -> Result<()> {
             warmup,
             steps,
             data_dir,
-        } => bench::graph_tern_probe(&data_dir, &variant, windows, warmup, steps),
+            device,
+        } => bench::graph_tern_probe(
+            &data_dir,
+            &variant,
+            windows,
+            warmup,
+            steps,
+            device.as_deref(),
+        ),
         Command::BenchMemory { backend, variant } => bench::memory_probe(&backend, &variant),
         Command::Reproduce(r) => {
             let target = reproduce::target(&r.target)?;

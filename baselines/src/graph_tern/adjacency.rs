@@ -90,7 +90,10 @@ pub fn propagate<R: Draws>(
     let [bx, c, t, _] = x.dims();
     let device = x.device();
     let c1 = c + 1;
-    let x1 = Tensor::cat(vec![x, Tensor::ones([bx, 1, t, layout.total()], &device)], 1);
+    let x1 = Tensor::cat(
+        vec![x, Tensor::ones([bx, 1, t, layout.total()], &device)],
+        1,
+    );
     let mut parts = Vec::with_capacity(layout.groups().len());
     let mut out_batch = 1;
     for (g, a) in layout.groups().iter().zip(&adj.groups) {

@@ -60,7 +60,15 @@
 //!    default: the noisy view only perturbs the network's input, as in the SSAGCN port) or the
 //!    noisy one (`Noisy`). The first version mixed them (targets from the clean point, the
 //!    refinement from the noisy one), which leaves the noisy view an endpoint error of
-//!    `Φ[T_obs−1]` that no model can remove.
+//!    `Φ[T_obs−1]` that no model can remove. Short comparison on zara1 (`cargo xtask
+//!    graph-tern-anchor --split zara1 --train-windows 144 --valid-windows 64 --batch-windows 48
+//!    --steps 3`: both from the official zara1 weights, B+SSWNP at ω = λ = 0.1, 3 SGD steps,
+//!    same seed; 64 validation windows, 527 pedestrians): validation loss −2.0543 (`Clean`) vs
+//!    −2.0535 (`Noisy`) per window, i.i.d. best-of-20 minADE/minFDE 0.2469/0.4448 vs
+//!    0.2460/0.4420 (3 repeats); the noisy view's training `L_tp` was lower with `Clean`
+//!    (−1.06 vs −0.96 per window). The differences are within the noise of so short a run;
+//!    `Clean` is kept as the default for its (marginally) lower validation loss, the
+//!    original's model-selection criterion.
 
 pub mod adjacency;
 pub mod augment;

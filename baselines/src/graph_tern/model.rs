@@ -412,8 +412,8 @@ impl GraphTern {
         let endpoints = endpoints.mask_fill(bad.clone().expand([s, p, 2]), 0.0);
         let bad: Tensor<4, Bool> = bad.unsqueeze_dim::<4>(1).expand([s, t, p, 2]);
         let v_pred = endpoints.unsqueeze_dim::<4>(1).expand([s, t, p, 2]); // [S, T, P, 2]
-        let initial = v_pred.clone().cumsum(1)
-            + anchor.detach().unsqueeze_dim::<3>(0).unsqueeze_dim::<4>(0);
+        let initial =
+            v_pred.clone().cumsum(1) + anchor.detach().unsqueeze_dim::<3>(0).unsqueeze_dim::<4>(0);
         let initial = initial.detach();
         let pred_adj = GroupAdjacency::build(initial.clone(), v_pred.clone(), layout);
         let keep = drop_edge.then_some(self.drop_edge_keep);

@@ -7,7 +7,9 @@ use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 use sswnp::train::TrainingConfig;
 use sswnp::{Scene, Sswnp};
-use sswnp_baselines::graph_tern::{self, GraphTern, GraphTernConfig, GraphTernTrainingConfig};
+use sswnp_baselines::graph_tern::{
+    self, GraphTern, GraphTernConfig, GraphTernTrainingConfig, NoisyAnchor,
+};
 
 use super::{DataShape, EvalRequest, Model};
 use crate::report::EvalJson;
@@ -20,6 +22,8 @@ pub struct GraphTernSpec {
     pub hidden: usize,
     /// Mixture components per control point (the original: 8).
     pub mixtures: usize,
+    /// Anchoring of SSWNP's noisy view (`Clean` or `Noisy`, see `graph_tern::NoisyAnchor`).
+    pub noisy_anchor: NoisyAnchor,
 }
 
 impl Default for GraphTernSpec {
@@ -28,6 +32,7 @@ impl Default for GraphTernSpec {
         Self {
             hidden: c.hidden,
             mixtures: c.mixtures,
+            noisy_anchor: c.noisy_anchor,
         }
     }
 }
@@ -38,6 +43,7 @@ fn config(spec: &GraphTernSpec, shape: DataShape) -> GraphTernConfig {
         .with_pred_len(shape.t_pred)
         .with_hidden(spec.hidden)
         .with_mixtures(spec.mixtures)
+        .with_noisy_anchor(spec.noisy_anchor)
 }
 
 /// Registry entry.
