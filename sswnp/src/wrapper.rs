@@ -96,6 +96,7 @@ impl SswnpConfig {
                 consistency: self.consistency,
                 noise_prediction: self.noise_prediction,
                 valid_k: 0,
+                clip_global_norm: None,
             },
             guard: None,
         })
@@ -115,6 +116,9 @@ pub struct SswnpSettings {
     pub noise_prediction: bool,
     /// Samples drawn in each validation step for the `minADE@K` metric (0: none).
     pub valid_k: usize,
+    /// Global gradient-norm clipping applied by the training step (none: off).
+    #[serde(default)]
+    pub clip_global_norm: Option<f32>,
 }
 
 /// A predictor trained with Self-Supervised Waypoint Noise Prediction.
@@ -163,6 +167,13 @@ impl<P: Predictor> Sswnp<P> {
         guard: std::sync::Arc<crate::train::NonFiniteGuard>,
     ) -> Self {
         self.guard = Some(guard);
+        self
+    }
+
+    /// Sets the global gradient-norm clipping of the training step
+    /// ([`crate::train::clip_grad_global_norm`]; none: off).
+    pub fn with_clip_global_norm(mut self, max_norm: Option<f32>) -> Self {
+        self.settings.clip_global_norm = max_norm;
         self
     }
 

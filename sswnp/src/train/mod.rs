@@ -11,6 +11,7 @@
 //! ```
 
 mod checkpoint;
+mod clip;
 mod curves;
 mod guard;
 mod loader;
@@ -37,6 +38,7 @@ pub use checkpoint::{
     ResumePoint, SkippedCheckpoint, check_epoch_checkpoint, complete_checkpoint_epochs,
     drop_curves_after, load_module_checked, resume_point,
 };
+pub use clip::clip_grad_global_norm;
 pub use curves::{Curve, CurvePoint, read_curves};
 pub use guard::{NonFiniteEvent, NonFiniteGuard, NonFinitePolicy, NonFiniteTerm};
 pub use loader::EpochLoader;
@@ -64,6 +66,9 @@ pub enum Optimizer {
         /// L2 weight decay (0: none).
         #[serde(default)]
         weight_decay: f32,
+        /// ε added to `√v̂` (Burn's and PyTorch's convention); default Burn's 1e-5.
+        #[serde(default = "adam_epsilon")]
+        epsilon: f32,
     },
     /// Stochastic gradient descent.
     Sgd {
@@ -82,6 +87,9 @@ fn beta1() -> f32 {
 fn beta2() -> f32 {
     0.999
 }
+fn adam_epsilon() -> f32 {
+    1e-5
+}
 
 /// Learning-rate schedule. Steps are counted in epochs, as in PyTorch's `StepLR` called once per
 /// epoch; the loop converts them to optimiser steps.
@@ -97,6 +105,30 @@ pub enum LrSchedule {
         /// Decay factor.
         gamma: f64,
     },
+    /// Multiply by `gamma` at each milestone epoch, as PyTorch's `MultiStepLR` stepped once per
+    /// epoch: the rate during epoch `e` (0-based) is `lr · gamma^(milestones ≤ e)`.
+    MultiStep {
+        /// Strictly increasing epochs (≥ 1) at which the rate is multiplied by `gamma`.
+        milestones: Vec<usize>,
+        /// Decay factor.
+        gamma: f64,
+    },
+}
+
+impl LrSchedule {
+    /// The rate during epoch `epoch` (0-based) for an initial rate `lr`.
+    pub fn lr_at_epoch(&self, lr: f64, epoch: usize) -> f64 {
+        match self {
+            LrSchedule::Constant => lr,
+            LrSchedule::Step {
+                every_epochs,
+                gamma,
+            } => lr * gamma.powi((epoch / (*every_epochs).max(1)) as i32),
+            LrSchedule::MultiStep { milestones, gamma } => {
+                lr * gamma.powi(milestones.iter().filter(|&&m| epoch >= m).count() as i32)
+            }
+        }
+    }
 }
 
 /// How a model is trained: everything but the model and the data.
@@ -115,8 +147,12 @@ pub struct TrainingConfig {
     pub lr_schedule: LrSchedule,
     /// Batches whose gradients are accumulated before one optimiser step.
     pub grad_accumulation: usize,
-    /// Clip the gradient norm to this value (none: no clipping).
+    /// Clip each parameter tensor's gradient norm to this value (Burn's optimiser clipping;
+    /// none: no clipping).
     pub grad_clip_norm: Option<f32>,
+    /// Clip the global gradient norm (all parameters together, PyTorch's `clip_grad_norm_`)
+    /// to this value before the optimiser step (none: no clipping).
+    pub grad_clip_global_norm: Option<f32>,
     /// Stop when the validation loss has not improved for this many epochs (none: never).
     pub early_stopping_patience: Option<usize>,
     /// Samples per agent for the validation `minADE@K`/`minFDE@K` metrics (0: off).
@@ -139,11 +175,13 @@ impl Default for TrainingConfig {
                 beta1: beta1(),
                 beta2: beta2(),
                 weight_decay: 0.0,
+                epsilon: adam_epsilon(),
             },
             lr: 1e-3,
             lr_schedule: LrSchedule::Constant,
             grad_accumulation: 1,
             grad_clip_norm: None,
+            grad_clip_global_norm: None,
             early_stopping_patience: None,
             valid_k: 20,
             shuffle: true,
@@ -222,6 +260,7 @@ impl TrainingConfig {
             },
             grad_accumulation: 1,
             grad_clip_norm: None,
+            grad_clip_global_norm: None,
             early_stopping_patience: None,
             valid_k: 0,
             shuffle,
@@ -265,6 +304,20 @@ impl TrainingConfig {
                 );
             }
         }
+        if let LrSchedule::MultiStep { milestones, gamma } = &self.lr_schedule {
+            if milestones.first() == Some(&0) || milestones.windows(2).any(|w| w[1] <= w[0]) {
+                return bad(
+                    "lr_schedule.milestones",
+                    "must be strictly increasing epochs >= 1",
+                );
+            }
+            if !(gamma.is_finite() && *gamma > 0.0) {
+                return bad(
+                    "lr_schedule.gamma",
+                    &format!("must be finite and > 0, got {gamma}"),
+                );
+            }
+        }
         if let Some(c) = self.grad_clip_norm
             && !(c.is_finite() && c > 0.0)
         {
@@ -273,11 +326,42 @@ impl TrainingConfig {
                 &format!("must be finite and > 0, got {c}"),
             );
         }
+        if let Some(c) = self.grad_clip_global_norm
+            && !(c.is_finite() && c > 0.0)
+        {
+            return bad(
+                "grad_clip_global_norm",
+                &format!("must be finite and > 0, got {c}"),
+            );
+        }
         if self.early_stopping_patience == Some(0) {
             return bad("early_stopping_patience", "must be >= 1 when set");
         }
         Ok(())
     }
+}
+
+/// Burn's per-step scheduler for a per-epoch `MultiStepLR`: constant pieces at
+/// `lr · gamma^i`, switching after `milestone · steps_per_epoch` optimiser steps.
+pub fn multistep_scheduler(
+    lr: f64,
+    milestones: &[usize],
+    gamma: f64,
+    steps_per_epoch: usize,
+) -> Result<burn::optim::lr_scheduler::module_lr_scheduler::ModuleLrScheduler, String> {
+    use burn::optim::lr_scheduler::LrSchedulerConfig;
+    use burn::optim::lr_scheduler::sequential::SequentialLrSchedulerConfig;
+    if milestones.is_empty() {
+        return Ok(lr.into());
+    }
+    let pieces = (0..=milestones.len())
+        .map(|i| LrSchedulerConfig::Constant(lr * gamma.powi(i as i32)))
+        .collect();
+    let steps = milestones
+        .iter()
+        .map(|m| m * steps_per_epoch.max(1))
+        .collect();
+    SequentialLrSchedulerConfig::new(pieces, steps).init()
 }
 
 /// Where and how a run is executed.
@@ -380,7 +464,10 @@ pub fn fit<P: Predictor>(
     let ad = device.clone().autodiff();
     let interrupter = burn::train::Interrupter::new();
     let guard = Arc::new(NonFiniteGuard::new(cfg.non_finite, interrupter.clone()));
-    let model = model.with_valid_k(cfg.valid_k).with_guard(guard.clone());
+    let model = model
+        .with_valid_k(cfg.valid_k)
+        .with_guard(guard.clone())
+        .with_clip_global_norm(cfg.grad_clip_global_norm);
     // `to_device` would give an intermediary module that cannot be optimised: fork instead,
     // unless the model was already built on an autodiff device.
     let model = if model.devices().first().is_some_and(|d| d.is_autodiff()) {
@@ -414,6 +501,15 @@ pub fn fit<P: Predictor>(
         .max(1);
     let lr_scheduler = match cfg.lr_schedule {
         LrSchedule::Constant => cfg.lr.into(),
+        LrSchedule::MultiStep {
+            ref milestones,
+            gamma,
+        } => multistep_scheduler(cfg.lr, milestones, gamma, steps_per_epoch).map_err(|reason| {
+            TrainError::Config {
+                field: "lr_schedule",
+                reason,
+            }
+        })?,
         LrSchedule::Step {
             every_epochs,
             gamma,
@@ -434,10 +530,12 @@ pub fn fit<P: Predictor>(
             beta1,
             beta2,
             weight_decay,
+            epsilon,
         } => {
             let mut c = AdamConfig::new()
                 .with_beta_1(beta1)
                 .with_beta_2(beta2)
+                .with_epsilon(epsilon)
                 .with_grad_clipping(clip);
             if weight_decay > 0.0 {
                 c = c.with_weight_decay(Some(WeightDecayConfig::new(weight_decay)));
@@ -537,4 +635,65 @@ pub fn fit<P: Predictor>(
     let json = serde_json::to_string_pretty(&report).expect("report serialises");
     std::fs::write(&path, json).map_err(|source| TrainError::Io { path, source })?;
     Ok((best, report))
+}
+
+#[cfg(test)]
+mod schedule_tests {
+    use super::*;
+
+    #[test]
+    fn older_configs_still_parse_with_the_old_defaults() {
+        // A config written before `epsilon`, `MultiStep` and `grad_clip_global_norm` existed.
+        let json = r#"{"epochs": 3, "optimizer": {"Adam": {"beta1": 0.9}}, "grad_clip_norm": 1.0}"#;
+        let c: TrainingConfig = serde_json::from_str(json).unwrap();
+        assert_eq!(
+            c.optimizer,
+            Optimizer::Adam {
+                beta1: 0.9,
+                beta2: 0.999,
+                weight_decay: 0.0,
+                epsilon: 1e-5,
+            }
+        );
+        assert_eq!(c.grad_clip_global_norm, None);
+        assert_eq!(c.grad_clip_norm, Some(1.0));
+        let ron_text = "(epochs: 2, lr_schedule: MultiStep(milestones: [1, 3], gamma: 0.5))";
+        let c: TrainingConfig = ron::from_str(ron_text).unwrap();
+        c.validate().unwrap();
+        assert_eq!(c.lr_schedule.lr_at_epoch(1.0, 0), 1.0);
+        assert_eq!(c.lr_schedule.lr_at_epoch(1.0, 1), 0.5);
+        assert_eq!(c.lr_schedule.lr_at_epoch(1.0, 3), 0.25);
+    }
+
+    #[test]
+    fn bad_milestones_are_rejected() {
+        for m in [vec![0, 2], vec![3, 3], vec![5, 2]] {
+            let c = TrainingConfig {
+                lr_schedule: LrSchedule::MultiStep {
+                    milestones: m,
+                    gamma: 0.5,
+                },
+                ..Default::default()
+            };
+            assert!(c.validate().is_err());
+        }
+    }
+
+    #[test]
+    fn multistep_per_step_equals_per_epoch() {
+        let (lr, gamma, spe) = (7.5e-4, 0.5, 3);
+        let milestones = vec![2, 4, 5];
+        let sched = LrSchedule::MultiStep {
+            milestones: milestones.clone(),
+            gamma,
+        };
+        let mut s = multistep_scheduler(lr, &milestones, gamma, spe).unwrap();
+        for epoch in 0..8 {
+            for _ in 0..spe {
+                let got = s.step().base();
+                let want = sched.lr_at_epoch(lr, epoch);
+                assert!((got - want).abs() < 1e-18, "epoch {epoch}: {got} vs {want}");
+            }
+        }
+    }
 }

@@ -38,7 +38,7 @@ impl<P: Predictor> TrainStep for Sswnp<P> {
                 .filter(|_| !grads_finite(self, &grads))
                 .map(|_| NonFiniteTerm::Gradient)
         });
-        let grads = match (bad, &self.guard) {
+        let mut grads = match (bad, &self.guard) {
             (Some(term), Some(guard)) => {
                 guard.report(NonFiniteEvent {
                     epoch: epoch + 1,
@@ -49,6 +49,9 @@ impl<P: Predictor> TrainStep for Sswnp<P> {
             }
             _ => grads,
         };
+        if let Some(max_norm) = self.settings().clip_global_norm {
+            super::clip::clip_grad_global_norm(self, &mut grads, max_norm);
+        }
         let item = SswnpOutput {
             loss: losses.total,
             sup: losses.sup,
