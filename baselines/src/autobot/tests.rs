@@ -474,6 +474,7 @@ fn sswnp_wrapper_sums_the_two_views_at_full_weight() {
         target: target.clone(),
         meta: vec![Default::default(); 4],
         step_seed: None,
+        step_index: None,
     };
     // ω = 0: the noisy view equals the clean one, so L_sup = 2 · L_AB(clean).
     let w = SswnpConfig::new(0.0, 0.1)

@@ -32,6 +32,8 @@ pub fn training_config(seed: u64, valid_k: usize) -> TrainingConfig {
             beta1: 0.9,
             beta2: 0.999,
             weight_decay: 0.0,
+            // Burn's default, unchanged when `epsilon` became a field (PyTorch's is 1e-8).
+            epsilon: 1e-5,
         },
         lr: LR,
         lr_schedule: LrSchedule::Step {
