@@ -111,7 +111,7 @@ pub const TARGETS: &[Target] = &[
         results: "trajnet",
         dataset: "trajnet",
         splits: &["real"],
-        models: &[],
+        models: &["autobot"],
         data: |group| {
             DataSpec::Trajnet(TrajnetSpec {
                 group: group.into(),

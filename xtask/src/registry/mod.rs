@@ -4,6 +4,7 @@
 //! `models!` below. `train --config`, `eval` (run directories and official weights),
 //! `reproduce` and `sweep` then know it; nothing else matches on model names.
 
+mod autobot;
 mod graph_tern;
 mod groupnet;
 mod gru;
@@ -195,6 +196,7 @@ models! {
     GraphTern => graph_tern::GraphTernModel,
     Ssagcn => ssagcn::SsagcnModel,
     GroupNet => groupnet::GroupNetModel,
+    Autobot => autobot::AutobotModel,
 }
 
 #[cfg(test)]
