@@ -657,8 +657,9 @@ mod schedule_tests {
         );
         assert_eq!(c.grad_clip_global_norm, None);
         assert_eq!(c.grad_clip_norm, Some(1.0));
-        let ron_text = "(epochs: 2, lr_schedule: MultiStep(milestones: [1, 3], gamma: 0.5))";
-        let c: TrainingConfig = ron::from_str(ron_text).unwrap();
+        let json =
+            r#"{"epochs": 2, "lr_schedule": {"MultiStep": {"milestones": [1, 3], "gamma": 0.5}}}"#;
+        let c: TrainingConfig = serde_json::from_str(json).unwrap();
         c.validate().unwrap();
         assert_eq!(c.lr_schedule.lr_at_epoch(1.0, 0), 1.0);
         assert_eq!(c.lr_schedule.lr_at_epoch(1.0, 1), 0.5);
