@@ -92,6 +92,7 @@ impl Model for AutobotModel {
             agents,
             seed: req.seed,
             test_noise: 0.0,
+            collisions: None,
             horizons: vec![],
         })
     }
