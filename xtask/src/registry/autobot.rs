@@ -69,7 +69,10 @@ impl Model for AutobotModel {
         req.only_own_protocol(Self::NAME, protocol, false)?;
         let modes = model.predictor.settings().modes;
         if req.k != modes {
-            bail!("--k {}: AutoBot-Joint predicts its {modes} modes (use --k {modes})", req.k);
+            bail!(
+                "--k {}: AutoBot-Joint predicts its {modes} modes (use --k {modes})",
+                req.k
+            );
         }
         let m = autobot::evaluate(&model.predictor, scenes, 64, device)?;
         let (ade, fde, agents) = match protocol {
