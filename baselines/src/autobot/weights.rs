@@ -20,78 +20,14 @@ use burn::prelude::*;
 use super::error::AutobotError;
 use super::model::Autobot;
 
-/// A tensor read from a safetensors file (values widened to f64).
-#[derive(Clone, Debug, PartialEq)]
-pub struct RawTensor {
-    /// Shape.
-    pub shape: Vec<usize>,
-    /// Row-major values.
-    pub data: Vec<f64>,
-}
-
-impl RawTensor {
-    /// As an f32 tensor of rank `D` on `device`.
-    pub fn to_tensor<const D: usize>(&self, device: &Device) -> Tensor<D> {
-        let v: Vec<f32> = self.data.iter().map(|&x| x as f32).collect();
-        Tensor::from_data(TensorData::new(v, self.shape.clone()), device)
-    }
-}
+pub use crate::common::safetensors::RawTensor;
 
 /// Reads every F32/F64 tensor of a safetensors file.
 pub fn read_safetensors(path: &Path) -> Result<BTreeMap<String, RawTensor>, AutobotError> {
-    let err = |message: String| AutobotError::Weights {
+    crate::common::safetensors::read(path).map_err(|message| AutobotError::Weights {
         path: path.to_path_buf(),
         message,
-    };
-    let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
-    if bytes.len() < 8 {
-        return Err(err("shorter than a safetensors header".into()));
-    }
-    let n = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes")) as usize;
-    let header = bytes
-        .get(8..8 + n)
-        .ok_or_else(|| err("header length past the end of the file".into()))?;
-    let body = &bytes[8 + n..];
-    let json: serde_json::Value =
-        serde_json::from_slice(header).map_err(|e| err(format!("header: {e}")))?;
-    let obj = json
-        .as_object()
-        .ok_or_else(|| err("header is not an object".into()))?;
-    let mut out = BTreeMap::new();
-    for (name, info) in obj {
-        if name == "__metadata__" {
-            continue;
-        }
-        let dtype = info["dtype"].as_str().unwrap_or("");
-        let shape: Vec<usize> = info["shape"]
-            .as_array()
-            .ok_or_else(|| err(format!("{name}: no shape")))?
-            .iter()
-            .map(|v| v.as_u64().map(|x| x as usize))
-            .collect::<Option<_>>()
-            .ok_or_else(|| err(format!("{name}: bad shape")))?;
-        let off = info["data_offsets"]
-            .as_array()
-            .and_then(|a| Some((a.first()?.as_u64()? as usize, a.get(1)?.as_u64()? as usize)))
-            .ok_or_else(|| err(format!("{name}: bad data_offsets")))?;
-        let raw = body
-            .get(off.0..off.1)
-            .ok_or_else(|| err(format!("{name}: data past the end of the file")))?;
-        let count: usize = shape.iter().product();
-        let data: Vec<f64> = match dtype {
-            "F32" if raw.len() == 4 * count => raw
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")) as f64)
-                .collect(),
-            "F64" if raw.len() == 8 * count => raw
-                .chunks_exact(8)
-                .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
-                .collect(),
-            _ => return Err(err(format!("{name}: unsupported dtype {dtype} or size"))),
-        };
-        out.insert(name.clone(), RawTensor { shape, data });
-    }
-    Ok(out)
+    })
 }
 
 struct StateDict<'a> {

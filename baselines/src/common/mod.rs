@@ -14,3 +14,4 @@
 pub mod displacement;
 pub mod draws;
 pub mod graph;
+pub mod safetensors;

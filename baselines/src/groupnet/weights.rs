@@ -210,55 +210,16 @@ pub fn load_state_dict(model: GroupNet, dict: &StateDict) -> Result<GroupNet, Gr
 /// Reads the F32 tensors of a `.safetensors` file.
 pub fn read_safetensors(path: &Path) -> Result<StateDict, GroupNetError> {
     let err = |m: String| GroupNetError::Weights(format!("{}: {m}", path.display()));
-    let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
-    if bytes.len() < 8 {
-        return Err(err("too short for a safetensors file".into()));
-    }
-    let n = u64::from_le_bytes(bytes[..8].try_into().map_err(|_| err("header".into()))?) as usize;
-    let header = bytes
-        .get(8..8 + n)
-        .ok_or_else(|| err("header length past the end".into()))?;
-    let data = &bytes[8 + n..];
-    let json: serde_json::Value =
-        serde_json::from_slice(header).map_err(|e| err(format!("header: {e}")))?;
-    let obj = json
-        .as_object()
-        .ok_or_else(|| err("header is not an object".into()))?;
     let mut dict = StateDict::new();
-    for (name, info) in obj {
-        if name == "__metadata__" {
-            continue;
-        }
-        let dtype = info["dtype"].as_str().unwrap_or("");
-        if dtype != "F32" {
-            return Err(err(format!("{name}: dtype {dtype}, only F32 is supported")));
-        }
-        let shape: Vec<usize> = info["shape"]
-            .as_array()
-            .ok_or_else(|| err(format!("{name}: no shape")))?
-            .iter()
-            .map(|v| v.as_u64().map(|x| x as usize))
-            .collect::<Option<_>>()
-            .ok_or_else(|| err(format!("{name}: bad shape")))?;
-        let off = info["data_offsets"]
-            .as_array()
-            .and_then(|a| Some((a.first()?.as_u64()? as usize, a.get(1)?.as_u64()? as usize)))
-            .ok_or_else(|| err(format!("{name}: bad data_offsets")))?;
-        let raw = data
-            .get(off.0..off.1)
-            .ok_or_else(|| err(format!("{name}: data past the end")))?;
-        let numel: usize = shape.iter().product();
-        if raw.len() != numel * 4 {
+    for (name, t) in crate::common::safetensors::read(path).map_err(err)? {
+        if t.dtype != "F32" {
             return Err(err(format!(
-                "{name}: {} bytes for {numel} floats",
-                raw.len()
+                "{name}: dtype {}, only F32 is supported",
+                t.dtype
             )));
         }
-        let values = raw
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect();
-        dict.insert(name.clone(), (shape, values));
+        let values = t.data.iter().map(|&x| x as f32).collect();
+        dict.insert(name, (t.shape, values));
     }
     Ok(dict)
 }
