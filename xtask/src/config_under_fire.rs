@@ -54,13 +54,7 @@ fn names_a_field(msg: &str) -> bool {
     .any(|f| msg.contains(f))
 }
 
-/// Known gap, kept visible: `experiment::load` reads with `read_to_string`, so a byte that is not
-/// UTF-8 is "reading FILE: stream did not contain valid UTF-8", which names the file but not the
-/// line. The fix belongs in `experiment.rs` (report the line of `Utf8Error::valid_up_to`, as
-/// `sswnp_datasets` does); until then such inputs are counted apart instead of failing.
-const NON_UTF8: &str = "stream did not contain valid UTF-8";
-
-fn check(path: &Path, non_utf8: &mut usize) -> Result<(), String> {
+fn check(path: &Path) -> Result<(), String> {
     match experiment::load(path) {
         Ok(_) => Ok(()),
         Err(e) => {
@@ -68,10 +62,6 @@ fn check(path: &Path, non_utf8: &mut usize) -> Result<(), String> {
             let origin = path.display().to_string();
             if !msg.contains(&origin) {
                 return Err(format!("the error does not name the file: {msg}"));
-            }
-            if msg.contains(NON_UTF8) && !has_position(&msg, &origin) {
-                *non_utf8 += 1;
-                return Ok(());
             }
             // The file name itself (`…-sswnp.ron`) must not pass for a field name.
             if has_position(&msg, &origin) || names_a_field(&msg.replace(&origin, "")) {
@@ -113,16 +103,14 @@ fn ron_configs_under_fire() {
         })
         .collect();
     let tmp = tempfile::tempdir().unwrap();
-    let mut non_utf8 = 0;
     run_cases("ron configs", 5, |rng, what| {
         let (name, bytes) = rng.pick(&bases);
         let (m, w) = mutate_text(bytes, b',', rng);
         *what = format!("{name}: {w}");
         let p = tmp.path().join(name);
         std::fs::write(&p, &m).unwrap();
-        check(&p, &mut non_utf8)
+        check(&p)
     });
-    eprintln!("ron configs: {non_utf8} inputs were not UTF-8 (rejected naming the file, no line)");
 }
 
 #[test]

@@ -174,9 +174,23 @@ pub fn parse(text: &str, origin: &str) -> Result<Experiment> {
 
 /// Reads and parses an experiment file.
 pub fn load(path: &Path) -> Result<Experiment> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    parse(&text, &path.display().to_string())
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let text = utf8(&bytes, &path.display().to_string())?;
+    parse(text, &path.display().to_string())
+}
+
+/// The text of a config file; a byte that is not UTF-8 is an error naming its line and column.
+fn utf8<'a>(bytes: &'a [u8], origin: &str) -> Result<&'a str> {
+    std::str::from_utf8(bytes).map_err(|e| {
+        let good = &bytes[..e.valid_up_to()];
+        let line = good.iter().filter(|&&b| b == b'\n').count() + 1;
+        let line_start = good.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        let column = String::from_utf8_lossy(&good[line_start..]).chars().count() + 1;
+        anyhow::anyhow!(
+            "{origin}:{line}:{column}: the file is not UTF-8 text (byte {:#04x})",
+            bytes[e.valid_up_to()]
+        )
+    })
 }
 
 /// Pretty RON of an experiment (what is written into the run directory).
@@ -254,6 +268,21 @@ mod tests {
         )
         .unwrap_err();
         assert!(format!("{err:#}").contains("windows"), "{err:#}");
+    }
+
+    #[test]
+    fn a_byte_that_is_not_utf8_names_the_line_and_column() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("bad.ron");
+        let mut bytes = b"(\n  name: \"t\",\n  model: Gru(()),\n  data: Synth".to_vec();
+        bytes.push(0xff);
+        bytes.extend_from_slice(b"etic(()))");
+        std::fs::write(&path, bytes).unwrap();
+        let e = load(&path).unwrap_err().to_string();
+        assert!(
+            e.contains("bad.ron:4:14:") && e.contains("not UTF-8") && e.contains("0xff"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -200,9 +200,14 @@ enum Command {
         #[command(subcommand)]
         cmd: data::DataCommand,
     },
-    /// Pictures of a --save-predictions file: past, ground truth and K samples per window
-    /// (PNG + SVG); --density, --compare FILE_B.
-    Viz(viz::VizArgs),
+    /// Pictures of a run (--run-dir) or a --save-predictions file: past, ground truth and K
+    /// samples per window (PNG + SVG); --density, --compare RUN_B|FILE_B, --test-noise.
+    Viz {
+        #[command(flatten)]
+        args: viz::VizArgs,
+        #[command(flatten)]
+        common: Common,
+    },
     /// Plots.
     Plot {
         #[command(subcommand)]
@@ -587,8 +592,9 @@ fn main() -> Result<()> {
             })
         }
         Command::Data { cmd } => data::run(cmd),
-        Command::Viz(a) => {
-            for f in viz::run(&a)? {
+        Command::Viz { args, common } => {
+            let (_, device) = device::resolve(common.device.as_deref())?;
+            for f in viz::run_with_runs(&args, &common.data_dir, &device)? {
                 println!("wrote {}", f.display());
             }
             Ok(())

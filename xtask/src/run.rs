@@ -350,32 +350,42 @@ impl ModelVisitor for EvalVisit<'_> {
             out.push(r);
         }
         if let Some(path) = &self.a.save_predictions {
-            save_predictions(
-                &model,
-                self.scenes,
-                &req,
-                M::NAME,
-                self.dataset,
-                &self.split,
-                path,
-                d,
-            )?;
+            for &omega in &self.a.test_noise {
+                // One file per level; with several levels each name says its level.
+                let path = if self.a.test_noise.len() == 1 {
+                    path.clone()
+                } else {
+                    let stem = path.file_stem().unwrap_or_default().to_string_lossy();
+                    let ext = path
+                        .extension()
+                        .map(|e| format!(".{}", e.to_string_lossy()));
+                    path.with_file_name(format!("{stem}-noise{omega}{}", ext.unwrap_or_default()))
+                };
+                save_predictions(
+                    &model,
+                    self.scenes,
+                    &req,
+                    omega,
+                    (M::NAME, self.dataset, &self.split),
+                    &path,
+                    d,
+                )?;
+            }
         }
         Ok(out)
     }
 }
 
-/// Writes the K i.i.d. samples of `Predictor::decode` for every agent-window of the clean
-/// part (format `sswnp-predictions` v1, see `sswnp::eval`), through a temporary file so an
-/// interrupted run never leaves a truncated file in place of a complete one.
-#[allow(clippy::too_many_arguments)]
+/// Writes the K i.i.d. samples of `Predictor::decode` for every agent-window of the part
+/// (format `sswnp-predictions` v1, see `sswnp::eval`; with `test_noise > 0` each record also
+/// holds the noisy observation the model saw), through a temporary file so an interrupted run
+/// never leaves a truncated file in place of a complete one.
 fn save_predictions<P: sswnp::Predictor>(
     model: &Sswnp<P>,
     scenes: &[Scene],
     req: &EvalRequest,
-    model_name: &str,
-    dataset: &str,
-    split: &str,
+    test_noise: f64,
+    (model_name, dataset, split): (&str, &str, &str),
     path: &Path,
     device: &Device,
 ) -> Result<()> {
@@ -401,6 +411,7 @@ fn save_predictions<P: sswnp::Predictor>(
         horizons: vec![],
         batch_size: 64,
         seed: req.seed,
+        test_noise,
         ..Default::default()
     };
     let r = evaluate(model, scenes, &opts, device, Some(&mut w))?;

@@ -1,8 +1,9 @@
-//! `viz`: pictures of predictions from a `--save-predictions` file (format `sswnp-predictions` v1,
-//! see `sswnp::eval`): one PNG and one SVG per window with every agent's observed past, ground
-//! truth and K samples, equal axes in metres, a legend, a scale bar and the window's id;
-//! `--density` draws the predicted-future density of chosen agents; `--compare FILE_B` puts a
-//! second file's predictions of the same windows beside the first (e.g. B and B+SSWNP).
+//! `viz`: pictures of predictions from a run directory (`--run-dir`, evaluated on the fly) or a
+//! `--save-predictions` file (format `sswnp-predictions` v1, see `sswnp::eval`): one PNG and one
+//! SVG per window with every agent's observed past, ground truth and K samples, equal axes in
+//! metres, a legend, a scale bar and the window's id; `--density` draws the predicted-future
+//! density of chosen agents; `--compare` puts a second run's (or file's) predictions of the same
+//! windows beside the first (e.g. B and B+SSWNP); `--test-noise ω` draws the noisy environment.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -17,12 +18,25 @@ use sswnp::eval::PredictionRecord;
 
 /// `cargo xtask viz`.
 #[derive(Args, Debug, Clone)]
+#[command(group(clap::ArgGroup::new("source").required(true).args(["predictions", "run_dir"])))]
 pub struct VizArgs {
     /// Prediction file written by `eval --save-predictions`.
-    pub predictions: PathBuf,
-    /// A second prediction file of the same windows, drawn beside the first (same axes).
-    #[arg(long, value_name = "FILE_B")]
+    pub predictions: Option<PathBuf>,
+    /// A run directory written by `train` or `reproduce`: its best model is evaluated on
+    /// --part and the predictions are kept in RUN/viz/ (reused while newer than best.bpk).
+    #[arg(long, conflicts_with = "predictions")]
+    pub run_dir: Option<PathBuf>,
+    /// A second run directory or prediction file of the same windows, drawn beside the first
+    /// (same axes).
+    #[arg(long, value_name = "RUN_B|FILE_B")]
     pub compare: Option<PathBuf>,
+    /// With run directories: the part evaluated (train, valid, test).
+    #[arg(long, default_value = "test")]
+    pub part: String,
+    /// With run directories: Gaussian test-time noise (metres) on the observed past, the
+    /// paper's noisy environment; the pictures show the noisy observation the model saw.
+    #[arg(long, default_value_t = 0.0)]
+    pub test_noise: f64,
     /// Draw the density of the predicted futures (all K samples, all steps) of the chosen agents.
     #[arg(long)]
     pub density: bool,
@@ -42,7 +56,7 @@ pub struct VizArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Picture size in pixels, WIDTH,HEIGHT of one panel.
-    #[arg(long, value_delimiter = ',', num_args = 2, default_values_t = [800, 800])]
+    #[arg(long, value_delimiter = ',', default_values_t = [800, 800])]
     pub size: Vec<u32>,
 }
 
@@ -213,7 +227,14 @@ where
     );
     let e = extent.equal_axes(plot_px);
     let mut chart = ChartBuilder::on(area)
-        .caption(&panel.title, ("sans-serif", 17))
+        // Roughly 0.5 em per character: long titles shrink to fit the panel.
+        .caption(
+            &panel.title,
+            (
+                "sans-serif",
+                title_font(&panel.title, area.dim_in_pixel().0),
+            ),
+        )
         .margin(MARGIN)
         .x_label_area_size(X_LABELS)
         .y_label_area_size(Y_LABELS)
@@ -403,20 +424,32 @@ where
 
 fn window_title(p: &Predictions, file: &Path, w: usize, recs: &[PredictionRecord]) -> String {
     let r = &recs[0];
+    // A file kept in RUN/viz/ is named after its run (B vs B+SSWNP in a comparison), any other
+    // after itself.
+    let parent = file.parent();
+    let label = match parent.and_then(|d| d.file_name()) {
+        Some(v) if v == "viz" => parent.and_then(Path::parent).and_then(Path::file_name),
+        _ => file.file_stem(),
+    }
+    .map(|s| s.to_string_lossy().into_owned())
+    .unwrap_or_default();
     let name = if p.model.is_empty() {
-        file.file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default()
+        label
     } else {
-        p.model.clone()
+        format!("{} ({label})", p.model)
     };
     format!(
-        "{name}: {} {} window {w} ({} frame {}, {} agents)",
+        "{name}: {} {} window {w} ({} frame {}, {} agents{})",
         p.dataset,
         p.split,
         r.source,
         r.start_frame,
-        recs.len()
+        recs.len(),
+        if r.noisy_past.is_some() {
+            ", noisy observation"
+        } else {
+            ""
+        }
     )
 }
 
@@ -448,15 +481,101 @@ fn render(
     Ok(())
 }
 
-/// Draws the pictures; returns the files written.
+/// The prediction file of run `dir` on `part` at test noise `test_noise`: `dir/viz/` keeps it,
+/// evaluated again (the model's decoder, K i.i.d. samples, seed 0) when absent or older than the
+/// run's `best.bpk`.
+pub fn run_predictions(
+    dir: &Path,
+    part: &str,
+    test_noise: f64,
+    data_dir: &Path,
+    device: &burn::prelude::Device,
+) -> Result<PathBuf> {
+    if !(test_noise.is_finite() && test_noise >= 0.0) {
+        bail!("--test-noise: must be finite and >= 0, got {test_noise}");
+    }
+    let best = dir.join("best.bpk");
+    let file = dir.join("viz").join(if test_noise > 0.0 {
+        format!("predictions-{part}-noise{test_noise}.jsonl")
+    } else {
+        format!("predictions-{part}.jsonl")
+    });
+    let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    let fresh = match (modified(&file), modified(&best)) {
+        (Some(f), Some(b)) => f >= b,
+        _ => false,
+    };
+    if !fresh {
+        std::fs::create_dir_all(dir.join("viz"))
+            .with_context(|| format!("creating {}", dir.join("viz").display()))?;
+        crate::run::eval(
+            &crate::run::EvalArgs {
+                source: crate::run::EvalSource::Run(dir.to_path_buf()),
+                part: part.to_string(),
+                req: Default::default(),
+                test_noise: vec![test_noise],
+                save_predictions: Some(file.clone()),
+                data_dir: data_dir.to_path_buf(),
+            },
+            device,
+        )?;
+    }
+    Ok(file)
+}
+
+/// `viz` with run directories resolved to their prediction files (see [`run_predictions`]).
+pub fn run_with_runs(
+    a: &VizArgs,
+    data_dir: &Path,
+    device: &burn::prelude::Device,
+) -> Result<Vec<PathBuf>> {
+    panel_size(a)?;
+    let mut a = a.clone();
+    if a.test_noise != 0.0 && a.run_dir.is_none() {
+        bail!("--test-noise needs --run-dir (a prediction file already fixes its observations)");
+    }
+    if let Some(dir) = a.run_dir.take() {
+        a.out.get_or_insert_with(|| dir.join("viz"));
+        a.predictions = Some(run_predictions(
+            &dir,
+            &a.part,
+            a.test_noise,
+            data_dir,
+            device,
+        )?);
+    }
+    if let Some(b) = a.compare.take() {
+        a.compare = Some(if b.is_dir() {
+            run_predictions(&b, &a.part, a.test_noise, data_dir, device)?
+        } else {
+            b
+        });
+    }
+    run(&a)
+}
+
+fn title_font(title: &str, width: u32) -> u32 {
+    let fit = (width as f64 * 0.95 / (0.5 * title.chars().count().max(1) as f64)) as u32;
+    fit.clamp(10, 17)
+}
+
+fn panel_size(a: &VizArgs) -> Result<(u32, u32)> {
+    match a.size.as_slice() {
+        [w, h] if *w >= 200 && *h >= 200 => Ok((*w, *h)),
+        other => bail!("--size: expected WIDTH,HEIGHT of at least 200,200, got {other:?}"),
+    }
+}
+
+/// Draws the pictures of prediction files; returns the files written.
 pub fn run(a: &VizArgs) -> Result<Vec<PathBuf>> {
     let _ =
         plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());
-    let size = match a.size.as_slice() {
-        [w, h] if *w >= 200 && *h >= 200 => (*w, *h),
-        other => bail!("--size: expected WIDTH,HEIGHT of at least 200,200, got {other:?}"),
-    };
-    let pa = read_predictions(&a.predictions)?;
+    let size = panel_size(a)?;
+    let predictions = a
+        .predictions
+        .as_deref()
+        .context("viz: give a prediction file or --run-dir")?;
+    let pa = read_predictions(predictions)?;
     let pb = a.compare.as_deref().map(read_predictions).transpose()?;
     let windows: Vec<usize> = if a.windows.is_empty() {
         pa.windows
@@ -472,11 +591,10 @@ pub fn run(a: &VizArgs) -> Result<Vec<PathBuf>> {
         bail!("no windows to draw");
     }
     let out_dir = a.out.clone().unwrap_or_else(|| {
-        let stem = a
-            .predictions
+        let stem = predictions
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned());
-        a.predictions.with_file_name(format!(
+        predictions.with_file_name(format!(
             "{}-viz",
             stem.unwrap_or_else(|| "predictions".into())
         ))
@@ -488,9 +606,9 @@ pub fn run(a: &VizArgs) -> Result<Vec<PathBuf>> {
         let ra = pa
             .windows
             .get(&w)
-            .with_context(|| format!("{}: no window {w}", a.predictions.display()))?;
+            .with_context(|| format!("{}: no window {w}", predictions.display()))?;
         let mut panels = vec![Panel {
-            title: window_title(&pa, &a.predictions, w, ra),
+            title: window_title(&pa, predictions, w, ra),
             records: ra.iter().collect(),
         }];
         if let (Some(pb), Some(fb)) = (&pb, &a.compare) {
@@ -505,7 +623,7 @@ pub fn run(a: &VizArgs) -> Result<Vec<PathBuf>> {
                     "window {w} is {} frame {} in {} but {} frame {} in {}",
                     ra[0].source,
                     ra[0].start_frame,
-                    a.predictions.display(),
+                    predictions.display(),
                     rb[0].source,
                     rb[0].start_frame,
                     fb.display()
@@ -523,8 +641,13 @@ pub fn run(a: &VizArgs) -> Result<Vec<PathBuf>> {
         let extent = Extent::of(&all);
         let density = a.density.then_some(a.agents.as_slice());
         let stem = format!(
-            "{}window-{w:04}{}",
+            "{}window-{w:04}{}{}",
             if pb.is_some() { "compare-" } else { "" },
+            if a.test_noise > 0.0 {
+                format!("-noise{}", a.test_noise)
+            } else {
+                String::new()
+            },
             if a.density { "-density" } else { "" }
         );
         for ext in ["png", "svg"] {
@@ -580,8 +703,11 @@ mod tests {
 
     fn args(p: PathBuf, out: PathBuf) -> VizArgs {
         VizArgs {
-            predictions: p,
+            predictions: Some(p),
+            run_dir: None,
             compare: None,
+            part: "test".into(),
+            test_noise: 0.0,
             density: false,
             agents: vec![],
             windows: vec![],
@@ -664,7 +790,7 @@ mod tests {
         let files = run(&a).unwrap();
         let svg = std::fs::read_to_string(&files[1]).unwrap();
         assert!(
-            svg.contains("gru+sswnp:") && svg.contains("gru:"),
+            svg.contains("gru+sswnp (b):") && svg.contains("gru (a):"),
             "both panels are titled"
         );
     }
@@ -681,5 +807,97 @@ mod tests {
         std::fs::write(&p, "{\"format\":\"other\"}\n").unwrap();
         let e = format!("{:#}", read_predictions(&p).unwrap_err());
         assert!(e.contains("a.jsonl:1: format"), "{e}");
+    }
+}
+
+#[cfg(test)]
+mod run_dir_tests {
+    use super::*;
+
+    /// A two-epoch run of the synthetic GRU config, in `dir`.
+    fn tiny_run(dir: &Path, device: &burn::prelude::Device) {
+        let text = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/synthetic-gru-sswnp.ron"),
+        )
+        .unwrap();
+        let mut exp = crate::experiment::parse(&text, "synthetic-gru-sswnp.ron").unwrap();
+        if let crate::datasource::DataSpec::Synthetic(s) = &mut exp.data {
+            s.train = 32;
+            s.valid = 8;
+            s.test = 6;
+        }
+        exp.training.as_mut().unwrap().epochs = 1;
+        crate::run::train(crate::run::TrainArgs {
+            exp: &exp,
+            data_dir: dir,
+            run_dir: dir,
+            resume: false,
+            device,
+            label: "viz-test".into(),
+            lines: true,
+            kill_after_epoch: None,
+        })
+        .unwrap();
+    }
+
+    #[test]
+    fn a_run_directory_is_evaluated_once_and_drawn_clean_and_noisy() {
+        let device = burn::prelude::Device::flex();
+        let dir = tempfile::tempdir().unwrap();
+        let tmp = dir.path().to_path_buf();
+        let run = tmp.join("run");
+        tiny_run(&run, &device);
+        let a = VizArgs {
+            predictions: None,
+            run_dir: Some(run.clone()),
+            compare: Some(run.clone()),
+            part: "test".into(),
+            test_noise: 0.3,
+            density: false,
+            agents: vec![],
+            windows: vec![],
+            scenes: 2,
+            max_samples: Some(3),
+            out: None,
+            size: vec![300, 300],
+        };
+        let files = run_with_runs(&a, &tmp, &device).unwrap();
+        assert_eq!(files.len(), 4, "{files:?}");
+        assert!(files[0].ends_with("viz/compare-window-0000-noise0.3.png"));
+        let kept = run.join("viz/predictions-test-noise0.3.jsonl");
+        let p = read_predictions(&kept).unwrap();
+        assert_eq!(p.windows.len(), 6);
+        // The noisy environment: every record holds an observation that differs from the past.
+        assert!(
+            p.windows
+                .values()
+                .flatten()
+                .all(|r| r.noisy_past.as_ref().is_some_and(|n| n != &r.past))
+        );
+        // The kept predictions are reused while newer than best.bpk.
+        let before = std::fs::metadata(&kept).unwrap().modified().unwrap();
+        run_with_runs(&a, &tmp, &device).unwrap();
+        assert_eq!(
+            std::fs::metadata(&kept).unwrap().modified().unwrap(),
+            before
+        );
+        // A clean picture has no noisy observation.
+        let clean = VizArgs {
+            compare: None,
+            test_noise: 0.0,
+            ..a.clone()
+        };
+        run_with_runs(&clean, &tmp, &device).unwrap();
+        let p = read_predictions(&run.join("viz/predictions-test.jsonl")).unwrap();
+        assert!(p.windows.values().flatten().all(|r| r.noisy_past.is_none()));
+        // Bad sizes are refused before anything is evaluated.
+        let bad = VizArgs {
+            size: vec![700],
+            part: "valid".into(),
+            ..a
+        };
+        let e = run_with_runs(&bad, &tmp, &device).unwrap_err().to_string();
+        assert!(e.contains("--size"), "{e}");
+        assert!(!run.join("viz/predictions-valid-noise0.3.jsonl").exists());
     }
 }
