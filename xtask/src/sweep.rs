@@ -273,6 +273,12 @@ fn write(root: &Path, base: &Experiment, points: &[Point], a: &Args) -> Result<(
             });
         }
     }
+    println!("{md}");
+    println!(
+        "wrote {} and {}",
+        root.join("sweep.md").display(),
+        root.join("sweep.csv").display()
+    );
     if series.iter().any(|s| !s.points.is_empty()) {
         crate::plot::lines(
             &root.join("sweep.png"),
@@ -281,8 +287,7 @@ fn write(root: &Path, base: &Experiment, points: &[Point], a: &Args) -> Result<(
             "validation minADE",
             &series,
         )?;
+        println!("wrote {}", root.join("sweep.png").display());
     }
-    println!("{md}");
-    println!("wrote {}", root.join("sweep.md").display());
     Ok(())
 }
