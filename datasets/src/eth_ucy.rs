@@ -27,6 +27,7 @@ use serde::{Deserialize, Serialize};
 use sswnp::{Scene, SceneMeta};
 
 use crate::error::{DataError, LineError, Result, io_err, line_err};
+use crate::text_rows::{Rows, coordinate, integer};
 
 /// Observed frames per window (3.2 s at 2.5 fps; Social-GAN's `obs_len`).
 pub const OBS_LEN: usize = 8;
@@ -270,61 +271,7 @@ impl Recording {
 
 /// Reads and validates one `frame ped x y` file.
 pub fn parse_recording(path: &Path) -> Result<Recording> {
-    let bytes = std::fs::read(path).map_err(io_err(path))?;
-    let text = std::str::from_utf8(&bytes).map_err(|e| {
-        let line = bytes[..e.valid_up_to()]
-            .iter()
-            .filter(|&&b| b == b'\n')
-            .count()
-            + 1;
-        line_err(path, line, LineError::Invalid("not UTF-8 text".into()))
-    })?;
-    parse_recording_str(path, text)
-}
-
-fn parse_num(path: &Path, line: usize, column: &'static str, field: &str) -> Result<f64> {
-    field.parse::<f64>().map_err(|_| {
-        line_err(
-            path,
-            line,
-            LineError::NotNumeric {
-                column,
-                field: field.to_string(),
-            },
-        )
-    })
-}
-
-fn parse_id(path: &Path, line: usize, column: &'static str, field: &str) -> Result<i64> {
-    let v = parse_num(path, line, column, field)?;
-    // Ids are written as floats (`780`, `1.0`); anything else would be silently truncated.
-    if !v.is_finite() || v.fract() != 0.0 || v.abs() > 9.0e15 {
-        return Err(line_err(
-            path,
-            line,
-            LineError::NotInteger {
-                column,
-                field: field.to_string(),
-            },
-        ));
-    }
-    Ok(v as i64)
-}
-
-fn parse_coord(path: &Path, line: usize, column: &'static str, field: &str) -> Result<f32> {
-    let v = parse_num(path, line, column, field)?;
-    let f = v as f32;
-    if !f.is_finite() {
-        return Err(line_err(
-            path,
-            line,
-            LineError::NonFinite {
-                column,
-                field: field.to_string(),
-            },
-        ));
-    }
-    Ok(f)
+    parse_recording_str(path, &crate::error::read_text(path)?)
 }
 
 /// Parses the text of a recording; `path` is only used in error messages.
@@ -343,8 +290,7 @@ pub fn parse_recording_str(path: &Path, text: &str) -> Result<Recording> {
             msg: format!("line {} has no final newline", n_lines + 1),
         });
     }
-    let mut rows = Vec::with_capacity(n_lines);
-    let mut seen: HashMap<(i64, i64), usize> = HashMap::with_capacity(n_lines);
+    let mut rows = Rows::with_capacity(n_lines);
     for (i, line) in text.split_terminator('\n').enumerate() {
         let ln = i + 1;
         let mut fields = [""; COLUMNS];
@@ -365,27 +311,15 @@ pub fn parse_recording_str(path: &Path, text: &str) -> Result<Recording> {
                 },
             ));
         }
-        let frame = parse_id(path, ln, "frame", fields[0])?;
-        let id = parse_id(path, ln, "ped_id", fields[1])?;
-        let x = parse_coord(path, ln, "x", fields[2])?;
-        let y = parse_coord(path, ln, "y", fields[3])?;
-        if let Some(first_line) = seen.insert((frame, id), ln) {
-            return Err(line_err(
-                path,
-                ln,
-                LineError::Duplicate {
-                    frame,
-                    id,
-                    first_line,
-                },
-            ));
-        }
-        rows.push(Row { frame, id, x, y });
+        let row = Row {
+            frame: integer(path, ln, "frame", fields[0])?,
+            id: integer(path, ln, "ped_id", fields[1])?,
+            x: coordinate(path, ln, "x", fields[2])?,
+            y: coordinate(path, ln, "y", fields[3])?,
+        };
+        rows.push(path, ln, row)?;
     }
-    Ok(Recording {
-        path: path.into(),
-        rows,
-    })
+    Ok(rows.into_recording(path))
 }
 
 /// What the windowing dropped, deliberately, and what it noticed.

@@ -31,6 +31,8 @@ pub mod synthetic;
 pub mod trajnet;
 pub mod verify;
 
+mod text_rows;
+
 pub use data_dir::{DATA_DIR_ENV, DEFAULT_DATA_DIR, DatasetId, resolve_data_dir};
 pub use error::{DataError, LineError, Result};
 pub use fetch::{Ensured, ensure_dataset};

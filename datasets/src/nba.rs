@@ -24,6 +24,7 @@ use sswnp::{Scene, SceneMeta};
 
 use crate::error::{DataError, LineError, Result, io_err, line_err};
 use crate::eth_ucy::{self, EthUcyConfig, Recording, Row, WindowReport};
+use crate::text_rows::{Rows, coordinate, integer};
 
 /// Past steps of a GroupNet sample (2 s).
 pub const GROUPNET_OBS: usize = 5;
@@ -420,8 +421,7 @@ pub fn parse_socialvae(path: &Path) -> Result<Recording> {
     }
     // Unlike ETH-UCY, the upstream files have no final newline, so a cut is only visible as a
     // short last row (column count) or a cut group name.
-    let mut rows = Vec::new();
-    let mut seen = std::collections::HashMap::new();
+    let mut rows = Rows::with_capacity(text.len() / 32);
     for (i, line) in text.lines().enumerate() {
         let ln = i + 1;
         let f: Vec<&str> = line.split(' ').collect();
@@ -435,51 +435,12 @@ pub fn parse_socialvae(path: &Path) -> Result<Recording> {
                 },
             ));
         }
-        let num = |column: &'static str, s: &str| {
-            s.parse::<f64>().map_err(|_| {
-                line_err(
-                    path,
-                    ln,
-                    LineError::NotNumeric {
-                        column,
-                        field: s.to_string(),
-                    },
-                )
-            })
-        };
-        let int = |column: &'static str, s: &str| {
-            let v = num(column, s)?;
-            // Beyond 9e15 an f64 no longer holds every integer (and frame arithmetic could
-            // overflow i64): such an id is as wrong as a fractional one.
-            if !v.is_finite() || v.fract() != 0.0 || v.abs() > 9.0e15 {
-                return Err(line_err(
-                    path,
-                    ln,
-                    LineError::NotInteger {
-                        column,
-                        field: s.to_string(),
-                    },
-                ));
-            }
-            Ok(v as i64)
-        };
-        let coord = |column: &'static str, s: &str| {
-            let v = num(column, s)? as f32;
-            if !v.is_finite() {
-                return Err(line_err(
-                    path,
-                    ln,
-                    LineError::NonFinite {
-                        column,
-                        field: s.to_string(),
-                    },
-                ));
-            }
-            Ok(v)
-        };
-        let frame = int("frame", f[0])?;
-        let id = int("agent", f[1])?;
-        let (x, y) = (coord("x", f[2])?, coord("y", f[3])?);
+        let frame = integer(path, ln, "frame", f[0])?;
+        let id = integer(path, ln, "agent", f[1])?;
+        let (x, y) = (
+            coordinate(path, ln, "x", f[2])?,
+            coordinate(path, ln, "y", f[3])?,
+        );
         let ball = match f[4] {
             "BALL" => true,
             "PLAYER" => false,
@@ -501,23 +462,9 @@ pub fn parse_socialvae(path: &Path) -> Result<Recording> {
                 )),
             ));
         }
-        if let Some(first_line) = seen.insert((frame, id), ln) {
-            return Err(line_err(
-                path,
-                ln,
-                LineError::Duplicate {
-                    frame,
-                    id,
-                    first_line,
-                },
-            ));
-        }
-        rows.push(Row { frame, id, x, y });
+        rows.push(path, ln, Row { frame, id, x, y })?;
     }
-    Ok(Recording {
-        path: path.into(),
-        rows,
-    })
+    Ok(rows.into_recording(path))
 }
 
 /// Windows one SocialVAE scene: 8 + 12 frames, stride 1, agents present in all 20 frames, players
