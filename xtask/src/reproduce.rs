@@ -412,16 +412,26 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
     (m, if v.len() > 1 { var.sqrt() } else { 0.0 })
 }
 
-fn fmt_ms(v: &[f64]) -> String {
+/// `mean ± std` (the mean alone for one value), signed for differences.
+fn fmt_mean_std(v: &[f64], signed: bool) -> String {
     if v.is_empty() {
         return "–".into();
     }
     let (m, s) = mean_std(v);
-    if v.len() > 1 {
-        format!("{m:.3} ± {s:.3}")
+    let m = if signed {
+        format!("{m:+.3}")
     } else {
         format!("{m:.3}")
+    };
+    if v.len() > 1 {
+        format!("{m} ± {s:.3}")
+    } else {
+        m
     }
+}
+
+fn fmt_ms(v: &[f64]) -> String {
+    fmt_mean_std(v, false)
 }
 
 /// One table cell: the numbers of the runs that did not diverge, and the runs that did.
@@ -497,15 +507,7 @@ fn paired(b: &Cell, s: &Cell) -> (Vec<f64>, Vec<f64>) {
 }
 
 fn fmt_diff(v: &[f64]) -> String {
-    if v.is_empty() {
-        return "–".into();
-    }
-    let (m, sd) = mean_std(v);
-    if v.len() > 1 {
-        format!("{m:+.3} ± {sd:.3}")
-    } else {
-        format!("{m:+.3}")
-    }
+    fmt_mean_std(v, true)
 }
 
 fn pct(ours: &[f64], reference: &[f64]) -> String {

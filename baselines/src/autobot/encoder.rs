@@ -10,7 +10,7 @@ use burn::prelude::*;
 
 use super::init::{torch_encoder, xavier_linear};
 use super::masks::guard_empty_rows;
-use super::pos_encoding::sinusoidal_encoding;
+use crate::common::pos_encoding::sinusoidal_encoding;
 
 /// Length of the original's positional-encoding table (`max_len = 20`).
 pub const PE_MAX_LEN: usize = 20;

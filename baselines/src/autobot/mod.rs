@@ -80,7 +80,6 @@ mod masks;
 mod mode_head;
 mod model;
 mod output;
-mod pos_encoding;
 mod predictor;
 pub mod training;
 pub mod weights;
@@ -88,6 +87,7 @@ pub mod weights;
 #[cfg(test)]
 mod tests;
 
+pub use crate::common::pos_encoding::sinusoidal_encoding;
 pub use decoder::{AutobotDecoder, AutobotDecoderConfig};
 pub use encoder::{AutobotEncoder, AutobotEncoderConfig, torch_encoder_stack};
 pub use error::AutobotError;
@@ -99,7 +99,6 @@ pub use model::{
     Autobot, AutobotConfig, AutobotFeatures, AutobotOutput, AutobotSettings, NoisyAnchor,
 };
 pub use output::{OutputHead, OutputHeadConfig};
-pub use pos_encoding::sinusoidal_encoding;
 pub use training::training_config;
 pub use weights::{apply_original, read_safetensors};
 

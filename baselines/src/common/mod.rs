@@ -8,10 +8,12 @@
 //!   (the Social-GAN loader convention), and [`displacement::future_rel`] for the target part.
 //! - [`draws::Draws`]: the source of a model's random tensors, [`draws::DeviceDraws`] on the
 //!   device RNG (Graph-TERN and GroupNet add their own test streams).
+//! - [`pos_encoding`]: the sinusoidal positional table of AutoBot and GroupNet.
 //!
 //! Keep additions small and documented; a helper that only one port uses belongs in that port.
 
 pub mod displacement;
 pub mod draws;
 pub mod graph;
+pub mod pos_encoding;
 pub mod safetensors;

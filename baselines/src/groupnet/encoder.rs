@@ -4,6 +4,7 @@
 //! Upstream: `model/GroupNet_nba.py` (`PastEncoder`, `FutureEncoder.forward` up to
 //! `final_feature`, `PositionalAgentEncoding`). Spec: `groupnet.md` §2.1 and §2.3.
 
+use crate::common::pos_encoding::sinusoidal_table;
 use burn::nn::{Dropout, DropoutConfig, Linear, LinearConfig};
 use burn::prelude::*;
 
@@ -81,24 +82,6 @@ impl TrajectoryEncoderConfig {
     }
 }
 
-/// The sinusoidal table `[T, d]` of `PositionalAgentEncoding.build_pos_enc` (sin on even,
-/// cos on odd dimensions, base 10000), computed in f32 as PyTorch does.
-pub fn positional_table(steps: usize, d: usize) -> Vec<f32> {
-    let mut pe = vec![0f32; steps * d];
-    let scale = -(10000f64.ln() as f32) / d as f32;
-    for t in 0..steps {
-        for i in (0..d).step_by(2) {
-            let div = (i as f32 * scale).exp();
-            let arg = t as f32 * div;
-            pe[t * d + i] = arg.sin();
-            if i + 1 < d {
-                pe[t * d + i + 1] = arg.cos();
-            }
-        }
-    }
-    pe
-}
-
 /// The fixed category one-hot `[N, 3]`: agents 0–4 → team 1, 5–9 → team 2, 10 → ball.
 pub fn category_onehot(n: usize) -> Vec<f32> {
     let mut c = vec![0f32; n * 3];
@@ -128,7 +111,7 @@ impl TrajectoryEncoder {
         let h = self.hidden;
         let device = inputs.device();
         let x = self.input_fc.forward(inputs); // [B, N, T, H]
-        let pe = Tensor::<2>::from_data(TensorData::new(positional_table(t, h), [t, h]), &device)
+        let pe = Tensor::<2>::from_data(TensorData::new(sinusoidal_table(t, h), [t, h]), &device)
             .reshape([1, 1, t, h])
             .repeat_dim(0, b)
             .repeat_dim(1, n);
