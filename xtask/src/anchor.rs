@@ -21,17 +21,30 @@ use sswnp_datasets::eth_ucy::{EthSplit, EthUcyConfig, Part, load_part};
 use crate::bench::evenly_spaced;
 
 /// Settings of the comparison.
+#[derive(clap::Args)]
 pub struct AnchorRun {
+    #[arg(long, env = "SSWNP_DATA_DIR", default_value = "data")]
     pub data_dir: PathBuf,
+    #[arg(long, default_value = "zara1")]
     pub split: String,
+    /// Official checkpoints (`<split>_best.pth`) to start from; seeded init when absent.
+    #[arg(long)]
     pub checkpoint_dir: Option<PathBuf>,
+    #[arg(long, default_value_t = 128)]
     pub train_windows: usize,
+    #[arg(long, default_value_t = 96)]
     pub valid_windows: usize,
+    #[arg(long, default_value_t = 64)]
     pub batch_windows: usize,
+    #[arg(long, default_value_t = 4)]
     pub steps: usize,
+    #[arg(long, default_value_t = 1e-4)]
     pub lr: f64,
+    #[arg(long, default_value_t = 0.1)]
     pub omega: f64,
+    #[arg(long, default_value_t = 0.1)]
     pub lambda: f64,
+    #[arg(long, default_value_t = 0)]
     pub seed: u64,
 }
 

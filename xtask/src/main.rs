@@ -135,31 +135,7 @@ enum Command {
     },
     /// Graph-TERN: the two anchorings of SSWNP's noisy view, a short run each from the same
     /// start, scored on validation windows.
-    GraphTernAnchor {
-        #[arg(long, default_value = "zara1")]
-        split: String,
-        /// Official checkpoints (`<split>_best.pth`) to start from; seeded init when absent.
-        #[arg(long)]
-        checkpoint_dir: Option<PathBuf>,
-        #[arg(long, default_value_t = 128)]
-        train_windows: usize,
-        #[arg(long, default_value_t = 96)]
-        valid_windows: usize,
-        #[arg(long, default_value_t = 64)]
-        batch_windows: usize,
-        #[arg(long, default_value_t = 4)]
-        steps: usize,
-        #[arg(long, default_value_t = 1e-4)]
-        lr: f64,
-        #[arg(long, default_value_t = 0.1)]
-        omega: f64,
-        #[arg(long, default_value_t = 0.1)]
-        lambda: f64,
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        #[arg(long, env = "SSWNP_DATA_DIR", default_value = "data")]
-        data_dir: PathBuf,
-    },
+    GraphTernAnchor(anchor::AnchorRun),
     /// Peak-memory probe used by `bench` (one configuration per process).
     #[command(hide = true)]
     BenchMemory {
@@ -488,31 +464,12 @@ fn main() -> Result<()> {
             }
             Ok(())
         }
-        Command::GraphTernAnchor {
-            split,
-            checkpoint_dir,
-            train_windows,
-            valid_windows,
-            batch_windows,
-            steps,
-            lr,
-            omega,
-            lambda,
-            seed,
-            data_dir,
-        } => anchor::run(&anchor::AnchorRun {
-            data_dir,
-            split,
-            checkpoint_dir: checkpoint_dir.or_else(|| Some(anchor::default_checkpoints())),
-            train_windows,
-            valid_windows,
-            batch_windows,
-            steps,
-            lr,
-            omega,
-            lambda,
-            seed,
-        }),
+        Command::GraphTernAnchor(mut a) => {
+            a.checkpoint_dir = a
+                .checkpoint_dir
+                .or_else(|| Some(anchor::default_checkpoints()));
+            anchor::run(&a)
+        }
         Command::BenchGraphTern {
             variant,
             windows,
