@@ -66,9 +66,6 @@ pub fn eth_ucy(model: &str, split: &str) -> Option<PaperRow> {
     Some(PaperRow { baseline, sswnp })
 }
 
-// Transcribed for the NBA ablation, ω and noisy-environment tables (issue 11, 12), not yet
-// written by `reproduce`.
-#[allow(dead_code)]
 /// NBA horizons of the paper's tables, in seconds.
 pub const NBA_HORIZONS_S: [f64; 4] = [1.0, 2.0, 3.0, 4.0];
 
@@ -106,9 +103,6 @@ pub fn nba_main() -> [(f64, PaperRow); 4] {
     ]
 }
 
-// Transcribed for the NBA ablation, ω and noisy-environment tables (issue 11, 12), not yet
-// written by `reproduce`.
-#[allow(dead_code)]
 /// NBA ablation: (variant, ADE at 1/2/3/4 s, FDE at 1/2/3/4 s).
 pub fn nba_ablation() -> [(&'static str, [f64; 4], [f64; 4]); 3] {
     [
@@ -126,9 +120,6 @@ pub fn nba_ablation() -> [(&'static str, [f64; 4], [f64; 4]); 3] {
     ]
 }
 
-// Transcribed for the NBA ablation, ω and noisy-environment tables (issue 11, 12), not yet
-// written by `reproduce`.
-#[allow(dead_code)]
 /// NBA choice of ω: validation ADE/FDE at 4.0 s (ω = 0 is the plain baseline).
 pub fn nba_omega() -> [(f64, AdeFde); 4] {
     [
@@ -147,9 +138,6 @@ pub fn trajnet() -> PaperRow {
     }
 }
 
-// Transcribed for the NBA ablation, ω and noisy-environment tables (issue 11, 12), not yet
-// written by `reproduce`.
-#[allow(dead_code)]
 /// Noisy test environment (scale not stated in the paper): (model, dataset, clean, noisy).
 pub fn noisy_environment(model: &str) -> Option<(PaperRow, PaperRow)> {
     match model {

@@ -42,6 +42,79 @@ pub struct Target {
     pub quick_windows: WindowCap,
     /// Per-model notes for the table header (what was found about a model's training).
     pub notes: &'static [(&'static str, &'static str)],
+    /// Variants trained beside B and B+SSWNP (the paper's ablations), same seeds and schedule.
+    pub extra_variants: &'static [Variant],
+    /// The paper's further tables of this target, written below the main one from the runs.
+    pub extra_tables: Option<ExtraTables>,
+}
+
+/// Writes a target's further tables (markdown) for one model.
+pub type ExtraTables = fn(a: &Args, model: &str, md: &mut String) -> Result<()>;
+
+/// One way of training a model in a table.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Variant {
+    /// Name in tables and run directories.
+    pub name: &'static str,
+    /// `None`: the plain baseline.
+    pub sswnp: Option<VariantSswnp>,
+}
+
+/// The SSWNP settings of a variant; what is not here is the paper's (λ) or on (consistency).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VariantSswnp {
+    /// ω (`None`: the paper's for the split).
+    pub omega: Option<f64>,
+    /// The noise-prediction head and `L_ss` (off: spatial consistency alone, "B+SC").
+    pub noise_prediction: bool,
+}
+
+/// The plain baseline.
+pub const B: Variant = Variant {
+    name: "B",
+    sswnp: None,
+};
+
+/// SSWNP as the paper trains it (consistency and noise prediction at the paper's ω/λ).
+pub const SSWNP: Variant = Variant {
+    name: "B+SSWNP",
+    sswnp: Some(VariantSswnp {
+        omega: None,
+        noise_prediction: true,
+    }),
+};
+
+/// The NBA ablation and choice-of-ω variants (the paper's B+SC+NP at ω = 0.05 is [`SSWNP`],
+/// its ω = 0 is the plain baseline [`B`]).
+const NBA_EXTRA: &[Variant] = &[
+    Variant {
+        name: "B+SC",
+        sswnp: Some(VariantSswnp {
+            omega: None,
+            noise_prediction: false,
+        }),
+    },
+    Variant {
+        name: "omega1",
+        sswnp: Some(VariantSswnp {
+            omega: Some(1.0),
+            noise_prediction: true,
+        }),
+    },
+    Variant {
+        name: "omega0.1",
+        sswnp: Some(VariantSswnp {
+            omega: Some(0.1),
+            noise_prediction: true,
+        }),
+    },
+];
+
+/// Every variant a target trains, B and B+SSWNP first.
+pub fn variants(t: &Target) -> Vec<Variant> {
+    let mut v = vec![B, SSWNP];
+    v.extend_from_slice(t.extra_variants);
+    v
 }
 
 const SSAGCN_NOTE: &str = "SSAGCN's NLL is computed in log space (|ρ| ≤ 1−1e-6, bounded residuals; equal to the original's density form wherever that is finite). With the original's density form, B+SSWNP (eth, seed 0, SGD 0.01) went NaN in the clean L_tp at epoch 5, and so did B at lr 0.02; in log space neither goes NaN, but both collapse to the NLL cap (B at lr 0.02 from epoch 3, B+SSWNP at lr 0.01 from epoch 18) while B at lr 0.01 keeps improving: at ω = 0.01 the noisy view's L_tp equals the clean one, so the summed L_sup doubles SGD's step. See results/eth/ssagcn-divergence.md";
@@ -67,6 +140,8 @@ pub const TARGETS: &[Target] = &[
             test: 32,
         },
         notes: &[("ssagcn", SSAGCN_NOTE)],
+        extra_variants: &[],
+        extra_tables: None,
     },
     Target {
         name: "eth-gru",
@@ -87,6 +162,8 @@ pub const TARGETS: &[Target] = &[
             test: 64,
         },
         notes: &[],
+        extra_variants: &[],
+        extra_tables: None,
     },
     Target {
         name: "nba",
@@ -105,6 +182,8 @@ pub const TARGETS: &[Target] = &[
             test: 64,
         },
         notes: &[],
+        extra_variants: NBA_EXTRA,
+        extra_tables: Some(nba_tables),
     },
     Target {
         name: "trajnet",
@@ -125,6 +204,8 @@ pub const TARGETS: &[Target] = &[
             test: 64,
         },
         notes: &[],
+        extra_variants: &[],
+        extra_tables: None,
     },
 ];
 
@@ -206,9 +287,6 @@ pub struct Args {
     pub device_name: String,
 }
 
-/// The two variants of every table.
-const VARIANTS: [&str; 2] = ["B", "B+SSWNP"];
-
 /// The experiment of one (model, split, variant, seed), as `train --config` would read it.
 pub fn experiment(
     t: &Target,
@@ -230,15 +308,16 @@ pub fn experiment(
     }
     let ol = paper::omega_lambda(t.dataset, split)
         .with_context(|| format!("no paper ω/λ for {} {split}", t.dataset))?;
-    let sswnp = match variant {
-        "B" => None,
-        "B+SSWNP" => Some(SswnpSection {
-            omega: Some(ol.omega),
-            lambda: Some(ol.lambda),
-            ..Default::default()
-        }),
-        other => bail!("unknown variant {other}"),
-    };
+    let v = variants(t)
+        .into_iter()
+        .find(|v| v.name == variant)
+        .with_context(|| format!("reproduce {}: unknown variant {variant}", t.name))?;
+    let sswnp = v.sswnp.map(|v| SswnpSection {
+        omega: Some(v.omega.unwrap_or(ol.omega)),
+        lambda: Some(ol.lambda),
+        noise_prediction: v.noise_prediction,
+        ..Default::default()
+    });
     let mut exp = Experiment {
         name: format!("{}-{model}-{split}-{variant}-seed{seed}", t.name),
         model: spec,
@@ -338,7 +417,7 @@ pub fn run(a: Args) -> Result<()> {
     for model in &a.models {
         for split in &a.splits {
             for &seed in &a.seeds {
-                for variant in VARIANTS {
+                for variant in variants(a.target).iter().map(|v| v.name) {
                     let exp = experiment(a.target, model, split, variant, seed, &a.profile)?;
                     let dir = run_dir(&a, model, split, variant, seed);
                     let label = format!("{}/{model}/{split}/{variant}/seed{seed}", a.target.name);
@@ -728,6 +807,10 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
             writeln!(md, "- {n}")?;
         }
     }
+    if let Some(extra) = t.extra_tables {
+        extra(a, model, &mut md)?;
+    }
+    noisy_environment_section(a, model, &out, &mut md)?;
     // One file per profile: a table of one recipe never replaces another's.
     let stem = match a.profile.tag().as_str() {
         "full" | "quick" => model.to_string(),
@@ -772,7 +855,7 @@ fn profile_flags(p: &Profile) -> String {
 /// The validation loss of both variants, every seed, on one split.
 fn plot_valid_curves(a: &Args, model: &str, split: &str, out: &Path) -> Result<()> {
     let mut series = Vec::new();
-    for (i, variant) in VARIANTS.iter().enumerate() {
+    for (i, variant) in [B.name, SSWNP.name].iter().enumerate() {
         let dir = a
             .runs_dir
             .join(a.target.name)
@@ -858,4 +941,264 @@ fn robustness(a: &Args, model: &str, split: &str) -> Result<()> {
     crate::run::robustness_plot(&out.join(format!("{stem}.png")), &names, &rb, &rs)?;
     println!("{table}");
     Ok(())
+}
+
+/// The noisy-environment tables `robustness` wrote for this model's splits, with the paper's
+/// clean/noisy figures where it gives them (its test-noise scale is not stated).
+fn noisy_environment_section(a: &Args, model: &str, out: &Path, md: &mut String) -> Result<()> {
+    let mut any = false;
+    for split in a.target.splits {
+        let path = out
+            .join("robustness")
+            .join(format!("{model}-{}-{split}.txt", a.profile.tag()));
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            continue;
+        };
+        if !any {
+            writeln!(md)?;
+            writeln!(
+                md,
+                "## Clean vs noisy test environment (first seed; test noise added to the observed past)"
+            )?;
+            if let Some((clean, noisy)) = paper::noisy_environment(model) {
+                writeln!(md)?;
+                writeln!(
+                    md,
+                    "Paper (test-noise scale not stated): clean B {} / {}, B+SSWNP {} / {}; noisy B {} / {}, B+SSWNP {} / {}.",
+                    clean.baseline.ade,
+                    clean.baseline.fde,
+                    clean.sswnp.ade,
+                    clean.sswnp.fde,
+                    noisy.baseline.ade,
+                    noisy.baseline.fde,
+                    noisy.sswnp.ade,
+                    noisy.sswnp.fde
+                )?;
+            }
+            any = true;
+        }
+        writeln!(md)?;
+        writeln!(md, "```text\n{}```", text)?;
+    }
+    Ok(())
+}
+
+/// The model's own protocol on the validation part for a finished run, kept in
+/// `valid-eval.json` beside its `best.bpk` (evaluated again when older than it).
+fn valid_eval(a: &Args, run: &Path, seed: u64) -> Result<crate::report::EvalJson> {
+    let file = run.join("valid-eval.json");
+    let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    if let (Some(f), Some(b)) = (modified(&file), modified(&run.join("best.bpk")))
+        && f >= b
+        && let Ok(r) = std::fs::read_to_string(&file)
+            .map_err(anyhow::Error::from)
+            .and_then(|t| Ok(serde_json::from_str(&t)?))
+    {
+        return Ok(r);
+    }
+    let mut r = crate::run::eval(
+        &crate::run::EvalArgs {
+            source: crate::run::EvalSource::Run(run.to_path_buf()),
+            part: "valid".into(),
+            req: crate::registry::EvalRequest {
+                seed,
+                ..Default::default()
+            },
+            test_noise: vec![0.0],
+            save_predictions: None,
+            data_dir: a.data_dir.clone(),
+        },
+        &a.device,
+    )?;
+    let r = r.pop().context("no validation result")?;
+    let tmp = file.with_extension("partial");
+    std::fs::write(&tmp, serde_json::to_string_pretty(&r)?)
+        .with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, &file).with_context(|| format!("writing {}", file.display()))?;
+    Ok(r)
+}
+
+/// `(ADE, FDE)` at the horizon labelled `label` of every finished run's test result.
+fn at_horizon(runs: &[Finished], label: &str) -> (Vec<f64>, Vec<f64>) {
+    runs.iter()
+        .filter(|f| f.summary.diverged.is_none())
+        .filter_map(|f| f.summary.test.as_ref())
+        .filter_map(|t| t.horizons.iter().find(|h| h.label.as_deref() == Some(label)))
+        .map(|h| (h.min_ade, h.min_fde))
+        .unzip()
+}
+
+fn ade_fde(ade: &[f64], fde: &[f64]) -> String {
+    if ade.is_empty() {
+        "–".into()
+    } else {
+        format!("{} / {}", fmt_ms(ade), fmt_ms(fde))
+    }
+}
+
+/// The paper's NBA tables beside ours: the four horizons, the ablation (B, B+SC, B+SC+NP) and
+/// the choice of ω on held-out validation scenes.
+fn nba_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
+    let split = a.target.splits[0];
+    let runs = |v: &str| finished(a, model, split, v);
+    let label = |h: f64| format!("{h:.1} s");
+    writeln!(md)?;
+    writeln!(
+        md,
+        "## minADE/minFDE@20 at the paper's horizons (test part; mean ± std over seeds)"
+    )?;
+    writeln!(md)?;
+    writeln!(
+        md,
+        "| horizon | paper B | paper B+SSWNP | our B | our B+SSWNP | seeds B / S |"
+    )?;
+    writeln!(md, "|---|---|---|---|---|---|")?;
+    let (rb, rs) = (runs(B.name), runs(SSWNP.name));
+    for (h, p) in paper::nba_main() {
+        let (ba, bf) = at_horizon(&rb, &label(h));
+        let (sa, sf) = at_horizon(&rs, &label(h));
+        writeln!(
+            md,
+            "| {} | {} / {} | {} / {} | {} | {} | {} / {} |",
+            label(h),
+            p.baseline.ade,
+            p.baseline.fde,
+            p.sswnp.ade,
+            p.sswnp.fde,
+            ade_fde(&ba, &bf),
+            ade_fde(&sa, &sf),
+            ba.len(),
+            sa.len()
+        )?;
+    }
+
+    writeln!(md)?;
+    writeln!(
+        md,
+        "## Ablation: B, B + spatial consistency (SC), B + SC + noise prediction (NP) (test part)"
+    )?;
+    writeln!(md)?;
+    writeln!(
+        md,
+        "B+SC trains both views through L_sup without the noise head; B+SC+NP is B+SSWNP. Same ω/λ, schedule and seeds."
+    )?;
+    writeln!(md)?;
+    writeln!(md, "| variant | horizon | paper ADE / FDE | our ADE / FDE | seeds |")?;
+    writeln!(md, "|---|---|---|---|---|")?;
+    for (name, pa, pf) in paper::nba_ablation() {
+        let ours = runs(if name == "B+SC+NP" { SSWNP.name } else { name });
+        for (i, h) in paper::NBA_HORIZONS_S.iter().enumerate() {
+            let (oa, of) = at_horizon(&ours, &label(*h));
+            writeln!(
+                md,
+                "| {name} | {} | {} / {} | {} | {} |",
+                label(*h),
+                pa[i],
+                pf[i],
+                ade_fde(&oa, &of),
+                oa.len()
+            )?;
+        }
+    }
+
+    writeln!(md)?;
+    writeln!(
+        md,
+        "## Choice of ω: minADE/minFDE@20 at 4.0 s on the validation part"
+    )?;
+    writeln!(md)?;
+    writeln!(
+        md,
+        "The original has no validation set; ours is the held-out block of the training scenes named in the data line. ω = 0 is the plain baseline (as in the paper); ω = 0.05 is B+SSWNP; λ is the paper's. The test part is never used to choose."
+    )?;
+    writeln!(md)?;
+    writeln!(
+        md,
+        "| ω | paper val ADE / FDE | our val ADE / FDE | seeds | lowest ours |"
+    )?;
+    writeln!(md, "|---|---|---|---|---|")?;
+    let mut rows = Vec::new();
+    for (omega, p) in paper::nba_omega() {
+        let variant = match omega {
+            0.0 => B.name.to_string(),
+            w if Some(w) == paper::omega_lambda(a.target.dataset, split).map(|o| o.omega) => {
+                SSWNP.name.to_string()
+            }
+            w => format!("omega{w}"),
+        };
+        let dir = a
+            .runs_dir
+            .join(a.target.name)
+            .join(a.profile.tag())
+            .join(model)
+            .join(split);
+        let (mut va, mut vf) = (Vec::new(), Vec::new());
+        for f in runs(&variant)
+            .iter()
+            .filter(|f| f.summary.diverged.is_none())
+        {
+            let r = valid_eval(a, &dir.join(format!("{variant}-seed{}", f.seed)), f.seed)?;
+            va.push(r.min_ade);
+            vf.push(r.min_fde);
+        }
+        rows.push((omega, p, va, vf));
+    }
+    let best = rows
+        .iter()
+        .filter(|r| !r.2.is_empty())
+        .min_by(|x, y| mean_std(&x.2).0.total_cmp(&mean_std(&y.2).0))
+        .map(|r| r.0);
+    for (omega, p, va, vf) in &rows {
+        writeln!(
+            md,
+            "| {omega} | {} / {} | {} | {} | {} |",
+            p.ade,
+            p.fde,
+            ade_fde(va, vf),
+            va.len(),
+            if Some(*omega) == best { "**←**" } else { "" }
+        )?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn quick() -> Profile {
+        Profile {
+            quick: true,
+            epochs: None,
+            patience: None,
+            repeats: None,
+            skip_non_finite: false,
+            grad_clip_norm: None,
+        }
+    }
+
+    #[test]
+    fn nba_ablation_and_omega_variants_change_only_their_sswnp_settings() {
+        let t = target("nba").unwrap();
+        let names: Vec<_> = variants(t).iter().map(|v| v.name).collect();
+        assert_eq!(names, ["B", "B+SSWNP", "B+SC", "omega1", "omega0.1"]);
+        let exp = |v: &str| experiment(t, "groupnet", "nba", v, 3, &quick()).unwrap();
+        let (b, s, sc, w1) = (exp("B"), exp("B+SSWNP"), exp("B+SC"), exp("omega1"));
+        assert!(b.sswnp.is_none());
+        let s_cfg = s.sswnp.clone().unwrap();
+        assert_eq!((s_cfg.omega, s_cfg.lambda), (Some(0.05), Some(0.01)));
+        assert!(s_cfg.consistency && s_cfg.noise_prediction);
+        let sc_cfg = sc.sswnp.clone().unwrap();
+        assert!(sc_cfg.consistency && !sc_cfg.noise_prediction);
+        assert_eq!(sc_cfg.omega, Some(0.05));
+        assert_eq!(w1.sswnp.clone().unwrap().omega, Some(1.0));
+        // Same data, schedule and seed for every variant.
+        for e in [&s, &sc, &w1] {
+            assert_eq!(e.data, b.data);
+            assert_eq!(e.training, b.training);
+        }
+        assert!(experiment(t, "groupnet", "nba", "omega7", 0, &quick()).is_err());
+        // Other targets train B and B+SSWNP only.
+        assert_eq!(variants(target("eth").unwrap()).len(), 2);
+    }
 }
