@@ -156,6 +156,24 @@ pub struct TrajnetSpec {
     pub max_windows: Option<WindowCap>,
 }
 
+impl TrajnetSpec {
+    /// What a table says about these files.
+    pub fn describe(&self) -> String {
+        let held_out = format!(
+            "per file the first 10 % of scenes are validation (as AutoBots) and the last {:.0} % the test part (TrajNet++'s test futures are not public): contiguous blocks, so no scene is in two parts, but the scenes at a block's edge share frames with the neighbouring training scene (TrajNet++ scenes of one recording overlap in time)",
+            100.0 * self.test_fraction
+        );
+        if self.group == "synth" {
+            format!("AutoBots' TrajNet++ `orca_synth.ndjson` (the paper's data); {held_out}")
+        } else {
+            format!(
+                "the real TrajNet++ training files (`trajnetpp/DATA_BLOCK`, group `{}`) as a stand-in for AutoBots' `orca_synth.ndjson` (absent here); {held_out}; NOT comparable with the paper",
+                self.group
+            )
+        }
+    }
+}
+
 impl Default for TrajnetSpec {
     fn default() -> Self {
         Self {

@@ -620,7 +620,8 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
     let sample = experiment(t, model, t.splits[0], "B", 0, &a.profile)?;
     let training = sample.training();
     let data_line = match &sample.data {
-        DataSpec::Nba(n) => Some(n.describe(&a.data_dir)),
+        DataSpec::Nba(n) => Some(n.describe(&a.data_dir).to_string()),
+        DataSpec::Trajnet(t) => Some(t.describe()),
         _ => None,
     };
     let mut md = String::new();
