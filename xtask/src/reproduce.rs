@@ -661,10 +661,14 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
     )?;
     writeln!(
         md,
-        "- written at commit {} by `cargo xtask reproduce {}{} --models {model}` (this invocation: {wall:.0} s); every run directory is under `{}`",
+        "- written at commit {} by `cargo xtask reproduce {}{}{} --models {model}` (this invocation: {wall:.0} s); every run directory is under `{}`",
         commit(),
         t.name,
         profile_flags(&a.profile),
+        match a.seeds.as_slice() {
+            [0] => String::new(),
+            s => format!(" --seeds {}", s.len()),
+        },
         a.runs_dir
             .join(t.name)
             .join(a.profile.tag())
