@@ -210,7 +210,8 @@ struct EvalCmd {
     #[arg(long, default_value = "test")]
     part: String,
     /// Protocol (default: the model's own; graph-tern aaai | iid, ssagcn standard | literal,
-    /// others iid).
+    /// groupnet test-nba, autobot scene | marginal, gru iid). `decode`, for any model: the
+    /// core's i.i.d. samples of Predictor::decode, with TrajNet++ collision rates.
     #[arg(long)]
     protocol: Option<String>,
     /// Whole-test repeats averaged (protocols that average repeats: graph-tern, default 10).

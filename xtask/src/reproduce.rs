@@ -684,16 +684,16 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
     }
     writeln!(
         md,
-        "- cells: mean ± std over seeds; paired S − B: per-seed differences, mean ± std; † a run diverged (its numbers are left out, see the list below); ‡ steps skipped on non-finite values"
+        "- cells: mean ± std over seeds; paired S − B: per-seed differences, mean ± std; Col-I / Col-II: TrajNet++ collision rates of the first of K i.i.d. decoder samples on the test part (`eval --protocol decode`; 0.1 m radius; every evaluated agent as primary where the data names none), mean over seeds; † a run diverged (its numbers are left out, see the list below); ‡ steps skipped on non-finite values"
     )?;
     writeln!(md)?;
     writeln!(
         md,
-        "| split | ω/λ | seeds | paper B | paper B+SSWNP | paper RD ADE/FDE | our B | our B+SSWNP | our RD ADE/FDE | paired S − B ADE | paired S − B FDE | best epochs B / S | epochs run B / S | s/epoch B / S |"
+        "| split | ω/λ | seeds | paper B | paper B+SSWNP | paper RD ADE/FDE | our B | our B+SSWNP | our RD ADE/FDE | paired S − B ADE | paired S − B FDE | Col-I / Col-II % B | Col-I / Col-II % S | best epochs B / S | epochs run B / S | s/epoch B / S |"
     )?;
-    writeln!(md, "|{}", "---|".repeat(14))?;
+    writeln!(md, "|{}", "---|".repeat(16))?;
     let mut csv = String::from(
-        "target,model,split,omega,lambda,profile,max_epochs,seeds_b,seeds_s,paper_b_ade,paper_b_fde,paper_s_ade,paper_s_fde,b_ade,b_ade_std,b_fde,b_fde_std,s_ade,s_ade_std,s_fde,s_fde_std,paired_ade,paired_ade_std,paired_fde,paired_fde_std,b_best_epochs,s_best_epochs,b_last_epochs,s_last_epochs,b_diverged,s_diverged,b_skipped_steps,s_skipped_steps,b_epoch_s,s_epoch_s\n",
+        "target,model,split,omega,lambda,profile,max_epochs,seeds_b,seeds_s,paper_b_ade,paper_b_fde,paper_s_ade,paper_s_fde,b_ade,b_ade_std,b_fde,b_fde_std,s_ade,s_ade_std,s_fde,s_fde_std,paired_ade,paired_ade_std,paired_fde,paired_fde_std,b_col1,b_col2,s_col1,s_col2,b_best_epochs,s_best_epochs,b_last_epochs,s_last_epochs,b_diverged,s_diverged,b_skipped_steps,s_skipped_steps,b_epoch_s,s_epoch_s\n",
     );
     let mut notes = Vec::new();
     for split in t.splits {
@@ -728,9 +728,12 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
                 format!("{:.1}", mean_std(&c.epoch_s).0)
             }
         };
+        let (bc, bc_csv) = collision_text(a, model, split, B.name)?;
+        let (sc, sc_csv) = collision_text(a, model, split, SSWNP.name)?;
+        let csv_col = |c: String| if c.is_empty() { ",".to_string() } else { c };
         writeln!(
             md,
-            "| {split} | {} | {} / {} | {} | {} | {} | {} | {} | {} / {} | {} | {} | {} / {} | {} / {} | {} / {} |",
+            "| {split} | {} | {} / {} | {} | {} | {} | {} | {} | {} / {} | {} | {} | {bc} | {sc} | {} / {} | {} / {} | {} / {} |",
             ol.map(|o| format!("{}/{}", o.omega, o.lambda))
                 .unwrap_or_default(),
             b.seeds.len(),
@@ -775,7 +778,7 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
         let (pf, pfs) = ms(&df);
         writeln!(
             csv,
-            "{},{model},{split},{},{},{},{},{},{},{},{},{},{},{ba},{bas},{bf},{bfs},{sa},{sas},{sf},{sfs},{pa},{pas},{pf},{pfs},{},{},{},{},{},{},{},{},{},{}",
+            "{},{model},{split},{},{},{},{},{},{},{},{},{},{},{ba},{bas},{bf},{bfs},{sa},{sas},{sf},{sfs},{pa},{pas},{pf},{pfs},{},{},{},{},{},{},{},{},{},{},{},{}",
             t.name,
             o(ol.map(|o| o.omega)),
             o(ol.map(|o| o.lambda)),
@@ -787,6 +790,8 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
             o(p.map(|p| p.baseline.fde)),
             o(p.map(|p| p.sswnp.ade)),
             o(p.map(|p| p.sswnp.fde)),
+            csv_col(bc_csv),
+            csv_col(sc_csv),
             join(&b.best_epochs).replace(',', ";"),
             join(&s.best_epochs).replace(',', ";"),
             join(&b.last_epochs).replace(',', ";"),
@@ -988,10 +993,17 @@ fn noisy_environment_section(a: &Args, model: &str, out: &Path, md: &mut String)
     Ok(())
 }
 
-/// The model's own protocol on the validation part for a finished run, kept in
-/// `valid-eval.json` beside its `best.bpk` (evaluated again when older than it).
-fn valid_eval(a: &Args, run: &Path, seed: u64) -> Result<crate::report::EvalJson> {
-    let file = run.join("valid-eval.json");
+/// An evaluation of a finished run kept in `file` beside its `best.bpk` (evaluated again when
+/// older than it): `part` with `protocol` (`None`: the model's own).
+fn cached_eval(
+    a: &Args,
+    run: &Path,
+    seed: u64,
+    part: &str,
+    protocol: Option<&str>,
+    file: &str,
+) -> Result<crate::report::EvalJson> {
+    let file = run.join(file);
     let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
     if let (Some(f), Some(b)) = (modified(&file), modified(&run.join("best.bpk")))
         && f >= b
@@ -1004,9 +1016,10 @@ fn valid_eval(a: &Args, run: &Path, seed: u64) -> Result<crate::report::EvalJson
     let mut r = crate::run::eval(
         &crate::run::EvalArgs {
             source: crate::run::EvalSource::Run(run.to_path_buf()),
-            part: "valid".into(),
+            part: part.into(),
             req: crate::registry::EvalRequest {
                 seed,
+                protocol: protocol.map(str::to_string),
                 ..Default::default()
             },
             test_noise: vec![0.0],
@@ -1015,7 +1028,7 @@ fn valid_eval(a: &Args, run: &Path, seed: u64) -> Result<crate::report::EvalJson
         },
         &a.device,
     )?;
-    let r = r.pop().context("no validation result")?;
+    let r = r.pop().context("no evaluation result")?;
     let tmp = file.with_extension("partial");
     std::fs::write(&tmp, serde_json::to_string_pretty(&r)?)
         .with_context(|| format!("writing {}", tmp.display()))?;
@@ -1023,12 +1036,62 @@ fn valid_eval(a: &Args, run: &Path, seed: u64) -> Result<crate::report::EvalJson
     Ok(r)
 }
 
+/// The model's own protocol on the validation part (`valid-eval.json`).
+fn valid_eval(a: &Args, run: &Path, seed: u64) -> Result<crate::report::EvalJson> {
+    cached_eval(a, run, seed, "valid", None, "valid-eval.json")
+}
+
+/// Col-I / Col-II (%) of a run's test part from the `decode` protocol (`test-decode-eval.json`);
+/// `None` where the scenes have no neighbours.
+fn test_collisions(a: &Args, run: &Path, seed: u64) -> Result<Option<(f64, f64)>> {
+    let r = cached_eval(
+        a,
+        run,
+        seed,
+        "test",
+        Some(crate::run::DECODE_PROTOCOL),
+        "test-decode-eval.json",
+    )?;
+    Ok(r.collisions.map(|c| (c.col_i_percent, c.col_ii_percent)))
+}
+
+/// Mean Col-I / Col-II over a variant's finished runs (`–` without neighbours).
+fn collision_text(a: &Args, model: &str, split: &str, variant: &str) -> Result<(String, String)> {
+    let dir = a
+        .runs_dir
+        .join(a.target.name)
+        .join(a.profile.tag())
+        .join(model)
+        .join(split);
+    let (mut c1, mut c2) = (Vec::new(), Vec::new());
+    for f in finished(a, model, split, variant)
+        .iter()
+        .filter(|f| f.summary.diverged.is_none())
+    {
+        if let Some((x, y)) =
+            test_collisions(a, &dir.join(format!("{variant}-seed{}", f.seed)), f.seed)?
+        {
+            c1.push(x);
+            c2.push(y);
+        }
+    }
+    if c1.is_empty() {
+        return Ok(("–".into(), String::new()));
+    }
+    let (m1, m2) = (mean_std(&c1).0, mean_std(&c2).0);
+    Ok((format!("{m1:.2} / {m2:.2}"), format!("{m1:.4},{m2:.4}")))
+}
+
 /// `(ADE, FDE)` at the horizon labelled `label` of every finished run's test result.
 fn at_horizon(runs: &[Finished], label: &str) -> (Vec<f64>, Vec<f64>) {
     runs.iter()
         .filter(|f| f.summary.diverged.is_none())
         .filter_map(|f| f.summary.test.as_ref())
-        .filter_map(|t| t.horizons.iter().find(|h| h.label.as_deref() == Some(label)))
+        .filter_map(|t| {
+            t.horizons
+                .iter()
+                .find(|h| h.label.as_deref() == Some(label))
+        })
         .map(|h| (h.min_ade, h.min_fde))
         .unzip()
 }
@@ -1088,7 +1151,10 @@ fn nba_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
         "B+SC trains both views through L_sup without the noise head; B+SC+NP is B+SSWNP. Same ω/λ, schedule and seeds."
     )?;
     writeln!(md)?;
-    writeln!(md, "| variant | horizon | paper ADE / FDE | our ADE / FDE | seeds |")?;
+    writeln!(
+        md,
+        "| variant | horizon | paper ADE / FDE | our ADE / FDE | seeds |"
+    )?;
     writeln!(md, "|---|---|---|---|---|")?;
     for (name, pa, pf) in paper::nba_ablation() {
         let ours = runs(if name == "B+SC+NP" { SSWNP.name } else { name });

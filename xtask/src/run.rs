@@ -227,6 +227,12 @@ fn eval_request<M: Model>(exp: &Experiment, seed: u64) -> EvalRequest {
     }
 }
 
+/// `--protocol decode`: for every model, the core's i.i.d. best-of-K over `Predictor::decode`
+/// samples (per-agent minimum), which also scores TrajNet++ collisions where scenes have
+/// neighbours.
+pub const DECODE_PROTOCOL: &str = "decode";
+const DECODE_LABEL: &str = "decode (the core's i.i.d. samples of Predictor::decode)";
+
 /// Where `eval` reads its model from.
 pub enum EvalSource {
     /// A run directory written by `train` (its `config.ron` and `best.bpk`).
@@ -344,8 +350,19 @@ impl ModelVisitor for EvalVisit<'_> {
                     )
                 })
                 .collect();
-            let mut r =
-                M::evaluate(&model, &scenes, &req, d)?.named(M::NAME, self.dataset, &self.split);
+            let r = if req.protocol.as_deref() == Some(DECODE_PROTOCOL) {
+                // Any model: the core's i.i.d. samples of `Predictor::decode`, with collisions.
+                let generic = EvalRequest {
+                    protocol: None,
+                    ..req.clone()
+                };
+                let mut r = crate::registry::generic_evaluate(&model, &scenes, &generic, d)?;
+                r.protocol = DECODE_LABEL.into();
+                r
+            } else {
+                M::evaluate(&model, &scenes, &req, d)?
+            };
+            let mut r = r.named(M::NAME, self.dataset, &self.split);
             r.test_noise = omega;
             out.push(r);
         }
@@ -495,4 +512,69 @@ pub fn robustness_plot(
         "best-of-K error",
         &all,
     )
+}
+
+#[cfg(test)]
+pub(crate) mod test_runs {
+    use super::*;
+
+    /// A one-epoch run of the synthetic GRU config (32 training scenes), in `dir`.
+    pub(crate) fn tiny_run(dir: &Path, device: &Device) {
+        let text = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/synthetic-gru-sswnp.ron"),
+        )
+        .unwrap();
+        let mut exp = crate::experiment::parse(&text, "synthetic-gru-sswnp.ron").unwrap();
+        if let crate::datasource::DataSpec::Synthetic(s) = &mut exp.data {
+            s.train = 32;
+            s.valid = 8;
+            s.test = 6;
+        }
+        exp.training.as_mut().unwrap().epochs = 1;
+        train(TrainArgs {
+            exp: &exp,
+            data_dir: dir,
+            run_dir: dir,
+            resume: false,
+            device,
+            label: "test-run".into(),
+            lines: true,
+            kill_after_epoch: None,
+        })
+        .unwrap();
+    }
+
+    #[test]
+    fn the_decode_protocol_scores_collisions_and_matches_the_generic_numbers() {
+        let device = Device::flex();
+        let tmp = tempfile::tempdir().unwrap();
+        let run = tmp.path().join("run");
+        tiny_run(&run, &device);
+        let eval_with = |protocol: Option<&str>| {
+            eval(
+                &EvalArgs {
+                    source: EvalSource::Run(run.clone()),
+                    part: "test".into(),
+                    req: EvalRequest {
+                        protocol: protocol.map(str::to_string),
+                        ..Default::default()
+                    },
+                    test_noise: vec![0.0],
+                    save_predictions: None,
+                    data_dir: tmp.path().to_path_buf(),
+                },
+                &device,
+            )
+            .unwrap()
+            .pop()
+            .unwrap()
+        };
+        let decode = eval_with(Some(DECODE_PROTOCOL));
+        let own = eval_with(None);
+        // The GRU's own protocol is the generic one: the same numbers, now with collisions.
+        assert_eq!((decode.min_ade, decode.min_fde), (own.min_ade, own.min_fde));
+        let c = decode.collisions.expect("synthetic scenes have neighbours");
+        assert!(c.primaries > 0 && (0.0..=100.0).contains(&c.col_i_percent));
+        assert!(decode.protocol.starts_with("decode"));
+    }
 }

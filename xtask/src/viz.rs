@@ -814,39 +814,13 @@ mod tests {
 mod run_dir_tests {
     use super::*;
 
-    /// A two-epoch run of the synthetic GRU config, in `dir`.
-    fn tiny_run(dir: &Path, device: &burn::prelude::Device) {
-        let text = std::fs::read_to_string(
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/synthetic-gru-sswnp.ron"),
-        )
-        .unwrap();
-        let mut exp = crate::experiment::parse(&text, "synthetic-gru-sswnp.ron").unwrap();
-        if let crate::datasource::DataSpec::Synthetic(s) = &mut exp.data {
-            s.train = 32;
-            s.valid = 8;
-            s.test = 6;
-        }
-        exp.training.as_mut().unwrap().epochs = 1;
-        crate::run::train(crate::run::TrainArgs {
-            exp: &exp,
-            data_dir: dir,
-            run_dir: dir,
-            resume: false,
-            device,
-            label: "viz-test".into(),
-            lines: true,
-            kill_after_epoch: None,
-        })
-        .unwrap();
-    }
-
     #[test]
     fn a_run_directory_is_evaluated_once_and_drawn_clean_and_noisy() {
         let device = burn::prelude::Device::flex();
         let dir = tempfile::tempdir().unwrap();
         let tmp = dir.path().to_path_buf();
         let run = tmp.join("run");
-        tiny_run(&run, &device);
+        crate::run::test_runs::tiny_run(&run, &device);
         let a = VizArgs {
             predictions: None,
             run_dir: Some(run.clone()),
