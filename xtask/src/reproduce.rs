@@ -352,12 +352,7 @@ pub fn experiment(
 }
 
 fn run_dir(a: &Args, model: &str, split: &str, variant: &str, seed: u64) -> PathBuf {
-    a.runs_dir
-        .join(a.target.name)
-        .join(a.profile.tag())
-        .join(model)
-        .join(split)
-        .join(format!("{variant}-seed{seed}"))
+    split_dir(a, model, split).join(format!("{variant}-seed{seed}"))
 }
 
 /// What happened to one run this time.
@@ -452,12 +447,7 @@ struct Finished {
 
 /// The finished runs of one (model, split, variant), over every seed found on disk.
 fn finished(a: &Args, model: &str, split: &str, variant: &str) -> Vec<Finished> {
-    let dir = a
-        .runs_dir
-        .join(a.target.name)
-        .join(a.profile.tag())
-        .join(model)
-        .join(split);
+    let dir = split_dir(a, model, split);
     let prefix = format!("{variant}-seed");
     let mut out = Vec::new();
     for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
@@ -624,6 +614,13 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
         DataSpec::Trajnet(t) => Some(t.describe()),
         _ => None,
     };
+    // (runs, seconds) of every finished run of the table, whenever it was trained.
+    let runs_wall = t
+        .splits
+        .iter()
+        .flat_map(|split| variants(t).into_iter().map(move |v| (split, v)))
+        .flat_map(|(split, v)| finished(a, model, split, v.name))
+        .fold((0usize, 0f64), |(n, w), f| (n + 1, w + f.summary.wall_s));
     let mut md = String::new();
     writeln!(md, "# {model} on {}: baseline (B) vs B+SSWNP", t.dataset)?;
     writeln!(md)?;
@@ -661,7 +658,7 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
     )?;
     writeln!(
         md,
-        "- written at commit {} by `cargo xtask reproduce {}{}{} --models {model}` (this invocation: {wall:.0} s); every run directory is under `{}`",
+        "- written at commit {} by `cargo xtask reproduce {}{}{} --models {model}` (training and test evaluation of the {} runs below: {:.0} s in all, from their summaries; this invocation: {wall:.0} s); every run directory is under `{}`",
         commit(),
         t.name,
         profile_flags(&a.profile),
@@ -669,6 +666,8 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
             [0] => String::new(),
             s => format!(" --seeds {}", s.len()),
         },
+        runs_wall.0,
+        runs_wall.1,
         a.runs_dir
             .join(t.name)
             .join(a.profile.tag())
@@ -866,12 +865,7 @@ fn profile_flags(p: &Profile) -> String {
 fn plot_valid_curves(a: &Args, model: &str, split: &str, out: &Path) -> Result<()> {
     let mut series = Vec::new();
     for (i, variant) in [B.name, SSWNP.name].iter().enumerate() {
-        let dir = a
-            .runs_dir
-            .join(a.target.name)
-            .join(a.profile.tag())
-            .join(model)
-            .join(split);
+        let dir = split_dir(a, model, split);
         for f in finished(a, model, split, variant) {
             let run = dir.join(format!("{variant}-seed{}", f.seed));
             let curves = sswnp::train::read_curves(&run);
@@ -1055,26 +1049,43 @@ fn test_collisions(a: &Args, run: &Path, seed: u64) -> Result<Option<(f64, f64)>
     Ok(r.collisions.map(|c| (c.col_i_percent, c.col_ii_percent)))
 }
 
-/// Mean Col-I / Col-II over a variant's finished runs (`–` without neighbours).
-fn collision_text(a: &Args, model: &str, split: &str, variant: &str) -> Result<(String, String)> {
-    let dir = a
-        .runs_dir
+/// The run directories of one (model, split) of this profile.
+fn split_dir(a: &Args, model: &str, split: &str) -> PathBuf {
+    a.runs_dir
         .join(a.target.name)
         .join(a.profile.tag())
         .join(model)
-        .join(split);
-    let (mut c1, mut c2) = (Vec::new(), Vec::new());
+        .join(split)
+}
+
+/// `eval_run(run directory, seed)` over a variant's finished runs that did not diverge, the
+/// pairs it returns collected.
+fn over_runs(
+    a: &Args,
+    model: &str,
+    split: &str,
+    variant: &str,
+    mut eval_run: impl FnMut(&Path, u64) -> Result<Option<(f64, f64)>>,
+) -> Result<(Vec<f64>, Vec<f64>)> {
+    let dir = split_dir(a, model, split);
+    let (mut xs, mut ys) = (Vec::new(), Vec::new());
     for f in finished(a, model, split, variant)
         .iter()
         .filter(|f| f.summary.diverged.is_none())
     {
-        if let Some((x, y)) =
-            test_collisions(a, &dir.join(format!("{variant}-seed{}", f.seed)), f.seed)?
-        {
-            c1.push(x);
-            c2.push(y);
+        if let Some((x, y)) = eval_run(&dir.join(format!("{variant}-seed{}", f.seed)), f.seed)? {
+            xs.push(x);
+            ys.push(y);
         }
     }
+    Ok((xs, ys))
+}
+
+/// Mean Col-I / Col-II over a variant's finished runs (`–` without neighbours).
+fn collision_text(a: &Args, model: &str, split: &str, variant: &str) -> Result<(String, String)> {
+    let (c1, c2) = over_runs(a, model, split, variant, |run, seed| {
+        test_collisions(a, run, seed)
+    })?;
     if c1.is_empty() {
         return Ok(("–".into(), String::new()));
     }
@@ -1197,21 +1208,9 @@ fn nba_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
             }
             w => format!("omega{w}"),
         };
-        let dir = a
-            .runs_dir
-            .join(a.target.name)
-            .join(a.profile.tag())
-            .join(model)
-            .join(split);
-        let (mut va, mut vf) = (Vec::new(), Vec::new());
-        for f in runs(&variant)
-            .iter()
-            .filter(|f| f.summary.diverged.is_none())
-        {
-            let r = valid_eval(a, &dir.join(format!("{variant}-seed{}", f.seed)), f.seed)?;
-            va.push(r.min_ade);
-            vf.push(r.min_fde);
-        }
+        let (va, vf) = over_runs(a, model, split, &variant, |run, seed| {
+            valid_eval(a, run, seed).map(|r| Some((r.min_ade, r.min_fde)))
+        })?;
         rows.push((omega, p, va, vf));
     }
     let best = rows
