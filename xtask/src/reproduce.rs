@@ -205,7 +205,7 @@ pub const TARGETS: &[Target] = &[
         },
         notes: &[],
         extra_variants: &[],
-        extra_tables: None,
+        extra_tables: Some(trajnet_tables),
     },
 ];
 
@@ -1271,4 +1271,43 @@ mod tests {
         // Other targets train B and B+SSWNP only.
         assert_eq!(variants(target("eth").unwrap()).len(), 2);
     }
+}
+
+/// AutoBot's marginal metrics beside the scene-level ones of the main table: per agent present
+/// at the last observed step, best of the 6 modes (`eval --protocol marginal`), test part.
+fn trajnet_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
+    writeln!(md)?;
+    writeln!(
+        md,
+        "## Marginal minADE/minFDE@6 (per agent, test part; the paper reports scene-level only)"
+    )?;
+    writeln!(md)?;
+    writeln!(md, "| split | our B | our B+SSWNP | seeds B / S |")?;
+    writeln!(md, "|---|---|---|---|")?;
+    for split in a.target.splits {
+        let marginal = |v: &str| {
+            over_runs(a, model, split, v, |run, seed| {
+                cached_eval(
+                    a,
+                    run,
+                    seed,
+                    "test",
+                    Some("marginal"),
+                    "test-marginal-eval.json",
+                )
+                .map(|r| Some((r.min_ade, r.min_fde)))
+            })
+        };
+        let (ba, bf) = marginal(B.name)?;
+        let (sa, sf) = marginal(SSWNP.name)?;
+        writeln!(
+            md,
+            "| {split} | {} | {} | {} / {} |",
+            ade_fde(&ba, &bf),
+            ade_fde(&sa, &sf),
+            ba.len(),
+            sa.len()
+        )?;
+    }
+    Ok(())
 }
