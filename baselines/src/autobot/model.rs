@@ -62,7 +62,7 @@ pub struct AutobotConfig {
     #[config(default = "LossWeights::new()")]
     pub loss: LossWeights,
     /// The SSWNP noisy-view anchor (spec §8).
-    #[config(default = "NoisyAnchor::Keep")]
+    #[config(default = "NoisyAnchor::Reanchor")]
     pub noisy_anchor: NoisyAnchor,
 }
 

@@ -13,7 +13,14 @@
 //! * Each view's loss is its own per-scene mean: the two views are encoded and decoded
 //!   separately (the default `encode_views`), so `L_sup = L_AB(X) + L_AB(X~)` at full weight
 //!   against λ.
-//! * The noisy ego's last point: [`NoisyAnchor`](super::NoisyAnchor).
+//! * The noisy ego's last point: [`NoisyAnchor`](super::NoisyAnchor), `Reanchor` by default.
+//!   Short comparison (`cargo xtask train --config configs/trajnet/autobot-sswnp.ron
+//!   --max-windows 256,128,64 --epochs 2` and the same with `autobot-sswnp-reanchor.ron`, real
+//!   TrajNet++ stand-in, seed 1, the same initial weights): best validation loss −372.94
+//!   (`Keep`) vs −394.78 (`Reanchor`), validation scene minADE/minFDE@6 3.355/4.075 vs
+//!   3.287/4.056 (128 scenes, eval seed 0). Both models are barely trained after 8 steps, so
+//!   the difference is weak evidence; `Reanchor` is kept for its lower validation loss (the
+//!   selection criterion), as Graph-TERN's anchor was chosen.
 
 use burn::prelude::*;
 use sswnp::{Observed, Predictor, Target};

@@ -25,7 +25,7 @@ pub struct AutobotSpec {
 impl Default for AutobotSpec {
     fn default() -> Self {
         Self {
-            noisy_anchor: NoisyAnchor::Keep,
+            noisy_anchor: NoisyAnchor::Reanchor,
         }
     }
 }
