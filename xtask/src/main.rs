@@ -278,6 +278,9 @@ struct ReproduceCmd {
     /// Clip the gradient norm, for B and B+SSWNP alike (a change of the original's recipe).
     #[arg(long)]
     grad_clip_norm: Option<f32>,
+    /// Rebuild the tables from the runs that have finished, training nothing.
+    #[arg(long)]
+    tables_only: bool,
     /// Models, comma-separated (default: all of the target's).
     #[arg(long, value_delimiter = ',')]
     models: Vec<String>,
@@ -521,6 +524,7 @@ fn main() -> Result<()> {
                     skip_non_finite: r.skip_non_finite,
                     grad_clip_norm: r.grad_clip_norm,
                 },
+                tables_only: r.tables_only,
                 data_dir: r.common.data_dir,
                 out_dir: r.out_dir,
                 runs_dir: r.runs_dir,

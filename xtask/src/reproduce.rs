@@ -117,6 +117,8 @@ pub fn variants(t: &Target) -> Vec<Variant> {
     v
 }
 
+const GRU_NOTE: &str = "The reference GRU is not a model of the SSWNP paper: its paper columns are empty by design (the paper's ETH-UCY numbers are Graph-TERN's and SSAGCN's, beside ours in results/eth/graph-tern*.md and ssagcn*.md; the CSV's paper_source column says so per row). ω/λ are the paper's per split.";
+
 const SSAGCN_NOTE: &str = "SSAGCN's NLL is computed in log space (|ρ| ≤ 1−1e-6, bounded residuals; equal to the original's density form wherever that is finite). With the original's density form, B+SSWNP (eth, seed 0, SGD 0.01) went NaN in the clean L_tp at epoch 5, and so did B at lr 0.02; in log space neither goes NaN, but both collapse to the NLL cap (B at lr 0.02 from epoch 3, B+SSWNP at lr 0.01 from epoch 18) while B at lr 0.01 keeps improving: at ω = 0.01 the noisy view's L_tp equals the clean one, so the summed L_sup doubles SGD's step. See results/eth/ssagcn-divergence.md";
 
 /// Every reproduce target.
@@ -161,7 +163,7 @@ pub const TARGETS: &[Target] = &[
             valid: 64,
             test: 64,
         },
-        notes: &[],
+        notes: &[("gru", GRU_NOTE)],
         extra_variants: &[],
         extra_tables: None,
     },
@@ -280,6 +282,8 @@ pub struct Args {
     pub splits: Vec<String>,
     pub seeds: Vec<u64>,
     pub profile: Profile,
+    /// Rebuild the tables from finished runs only, training nothing.
+    pub tables_only: bool,
     pub data_dir: PathBuf,
     pub out_dir: PathBuf,
     pub runs_dir: PathBuf,
@@ -416,6 +420,9 @@ pub fn run(a: Args) -> Result<()> {
                     let exp = experiment(a.target, model, split, variant, seed, &a.profile)?;
                     let dir = run_dir(&a, model, split, variant, seed);
                     let label = format!("{}/{model}/{split}/{variant}/seed{seed}", a.target.name);
+                    if a.tables_only {
+                        continue;
+                    }
                     match run_one(&a, &exp, &dir, &label)? {
                         Outcome::Skipped => {}
                         Outcome::Trained | Outcome::Diverged => {
@@ -692,7 +699,7 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
     )?;
     writeln!(md, "|{}", "---|".repeat(16))?;
     let mut csv = String::from(
-        "target,model,split,omega,lambda,profile,max_epochs,seeds_b,seeds_s,paper_b_ade,paper_b_fde,paper_s_ade,paper_s_fde,b_ade,b_ade_std,b_fde,b_fde_std,s_ade,s_ade_std,s_fde,s_fde_std,paired_ade,paired_ade_std,paired_fde,paired_fde_std,b_col1,b_col2,s_col1,s_col2,b_best_epochs,s_best_epochs,b_last_epochs,s_last_epochs,b_diverged,s_diverged,b_skipped_steps,s_skipped_steps,b_epoch_s,s_epoch_s\n",
+        "target,model,split,omega,lambda,profile,max_epochs,seeds_b,seeds_s,paper_b_ade,paper_b_fde,paper_s_ade,paper_s_fde,b_ade,b_ade_std,b_fde,b_fde_std,s_ade,s_ade_std,s_fde,s_fde_std,paired_ade,paired_ade_std,paired_fde,paired_fde_std,b_col1,b_col2,s_col1,s_col2,b_best_epochs,s_best_epochs,b_last_epochs,s_last_epochs,b_diverged,s_diverged,b_skipped_steps,s_skipped_steps,b_epoch_s,s_epoch_s,paper_source\n",
     );
     let mut notes = Vec::new();
     for split in t.splits {
@@ -777,7 +784,7 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
         let (pf, pfs) = ms(&df);
         writeln!(
             csv,
-            "{},{model},{split},{},{},{},{},{},{},{},{},{},{},{ba},{bas},{bf},{bfs},{sa},{sas},{sf},{sfs},{pa},{pas},{pf},{pfs},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{model},{split},{},{},{},{},{},{},{},{},{},{},{ba},{bas},{bf},{bfs},{sa},{sas},{sf},{sfs},{pa},{pas},{pf},{pfs},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             t.name,
             o(ol.map(|o| o.omega)),
             o(ol.map(|o| o.lambda)),
@@ -801,6 +808,11 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
             s.skipped_steps,
             ms(&b.epoch_s).0,
             ms(&s.epoch_s).0,
+            if p.is_some() {
+                "shared/design/paper-tables.md"
+            } else {
+                "none: not a model or split of the paper"
+            },
         )?;
         if let Err(e) = plot_valid_curves(a, model, split, &out) {
             eprintln!(
