@@ -40,6 +40,20 @@ pub struct WindowCap {
     pub test: usize,
 }
 
+impl WindowCap {
+    /// The cap of a `--max-windows TRAIN,VALID,TEST` flag.
+    pub fn from_flag(counts: &[usize]) -> Result<Self> {
+        if counts.len() != 3 || counts.contains(&0) {
+            bail!("--max-windows: give TRAIN,VALID,TEST, three positive counts (e.g. 256,64,64)");
+        }
+        Ok(Self {
+            train: counts[0],
+            valid: counts[1],
+            test: counts[2],
+        })
+    }
+}
+
 /// Synthetic data sizes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

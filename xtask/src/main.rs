@@ -281,6 +281,14 @@ struct ReproduceCmd {
     /// Rebuild the tables from the runs that have finished, training nothing.
     #[arg(long)]
     tables_only: bool,
+    /// Keep at most TRAIN,VALID,TEST windows per split, evenly spaced (e.g. 1024,128,256): a
+    /// learning run on CPU, not comparable with the paper; its tables are named after it.
+    #[arg(long, value_delimiter = ',')]
+    max_windows: Option<Vec<usize>>,
+    /// Variants, comma-separated (default: all of the target's, e.g. nba's ablation and ω
+    /// runs); tables show the others as missing.
+    #[arg(long, value_delimiter = ',')]
+    variants: Vec<String>,
     /// Models, comma-separated (default: all of the target's).
     #[arg(long, value_delimiter = ',')]
     models: Vec<String>,
@@ -348,16 +356,8 @@ fn main() -> Result<()> {
                 exp.data.set_split(s)?;
             }
             if let Some(w) = max_windows {
-                if w.len() != 3 || w.contains(&0) {
-                    bail!(
-                        "--max-windows: give TRAIN,VALID,TEST, three positive counts (e.g. 256,64,64)"
-                    );
-                }
-                exp.data.set_max_windows(Some(datasource::WindowCap {
-                    train: w[0],
-                    valid: w[1],
-                    test: w[2],
-                }));
+                exp.data
+                    .set_max_windows(Some(datasource::WindowCap::from_flag(&w)?));
             }
             let (_, device) = device::resolve(common.device.as_deref())?;
             let run_dir = run_dir.unwrap_or_else(|| {
@@ -523,7 +523,20 @@ fn main() -> Result<()> {
                     repeats: r.repeats,
                     skip_non_finite: r.skip_non_finite,
                     grad_clip_norm: r.grad_clip_norm,
+                    max_windows: r
+                        .max_windows
+                        .as_deref()
+                        .map(datasource::WindowCap::from_flag)
+                        .transpose()?,
                 },
+                variants: pick(
+                    r.variants,
+                    &reproduce::variants(target)
+                        .iter()
+                        .map(|v| v.name)
+                        .collect::<Vec<_>>(),
+                    "variants",
+                )?,
                 tables_only: r.tables_only,
                 data_dir: r.common.data_dir,
                 out_dir: r.out_dir,

@@ -241,6 +241,8 @@ pub struct Profile {
     pub skip_non_finite: bool,
     /// Clip the gradient norm of both variants (None: the original's, usually no clipping).
     pub grad_clip_norm: Option<f32>,
+    /// Window cap of a learning run shorter than the paper's (None: every window).
+    pub max_windows: Option<WindowCap>,
 }
 
 impl Profile {
@@ -250,7 +252,13 @@ impl Profile {
             return "quick".into();
         }
         let mut t = String::new();
+        if let Some(w) = self.max_windows {
+            t += &format!("w{}", w.train);
+        }
         if let Some(e) = self.epochs {
+            if !t.is_empty() {
+                t.push('-');
+            }
             t += &format!("e{e}");
         }
         if let Some(p) = self.patience {
@@ -281,6 +289,8 @@ pub struct Args {
     pub models: Vec<String>,
     pub splits: Vec<String>,
     pub seeds: Vec<u64>,
+    /// Variants to train (the tables read whatever has finished).
+    pub variants: Vec<String>,
     pub profile: Profile,
     /// Rebuild the tables from finished runs only, training nothing.
     pub tables_only: bool,
@@ -309,6 +319,8 @@ pub fn experiment(
     let mut data = (t.data)(split);
     if p.quick {
         data.set_max_windows(Some(t.quick_windows));
+    } else if p.max_windows.is_some() {
+        data.set_max_windows(p.max_windows);
     }
     let ol = paper::omega_lambda(t.dataset, split)
         .with_context(|| format!("no paper ω/λ for {} {split}", t.dataset))?;
@@ -416,7 +428,11 @@ pub fn run(a: Args) -> Result<()> {
     for model in &a.models {
         for split in &a.splits {
             for &seed in &a.seeds {
-                for variant in variants(a.target).iter().map(|v| v.name) {
+                for variant in variants(a.target)
+                    .iter()
+                    .map(|v| v.name)
+                    .filter(|v| a.variants.iter().any(|w| w == v))
+                {
                     let exp = experiment(a.target, model, split, variant, seed, &a.profile)?;
                     let dir = run_dir(&a, model, split, variant, seed);
                     let label = format!("{}/{model}/{split}/{variant}/seed{seed}", a.target.name);
@@ -636,9 +652,14 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
         "- profile: **{}**{}",
         a.profile.tag(),
         if a.profile.quick {
-            " (capped windows, 1 epoch: a smoke test, NOT comparable with the paper)"
+            " (capped windows, 1 epoch: a smoke test, NOT comparable with the paper)".to_string()
+        } else if let Some(w) = a.profile.max_windows {
+            format!(
+                " (at most {}/{}/{} train/valid/test windows per split, evenly spaced: a learning run, NOT comparable with the paper)",
+                w.train, w.valid, w.test
+            )
         } else {
-            ""
+            String::new()
         }
     )?;
     if let Some(d) = data_line {
@@ -854,6 +875,9 @@ fn profile_flags(p: &Profile) -> String {
     let mut s = String::new();
     if p.quick {
         s += " --quick";
+    }
+    if let Some(w) = p.max_windows {
+        s += &format!(" --max-windows {},{},{}", w.train, w.valid, w.test);
     }
     if let Some(e) = p.epochs {
         s += &format!(" --epochs {e}");
@@ -1256,6 +1280,7 @@ mod tests {
             repeats: None,
             skip_non_finite: false,
             grad_clip_norm: None,
+            max_windows: None,
         }
     }
 
@@ -1282,6 +1307,46 @@ mod tests {
         assert!(experiment(t, "groupnet", "nba", "omega7", 0, &quick()).is_err());
         // Other targets train B and B+SSWNP only.
         assert_eq!(variants(target("eth").unwrap()).len(), 2);
+    }
+
+    #[test]
+    fn a_window_capped_profile_caps_every_part_and_names_its_own_tables() {
+        let t = target("nba").unwrap();
+        let cap = WindowCap {
+            train: 1024,
+            valid: 128,
+            test: 256,
+        };
+        let p = Profile {
+            quick: false,
+            epochs: Some(12),
+            max_windows: Some(cap),
+            ..quick()
+        };
+        assert_eq!(p.tag(), "w1024-e12");
+        assert_eq!(profile_flags(&p), " --max-windows 1024,128,256 --epochs 12");
+        let e = experiment(t, "groupnet", "nba", "B", 0, &p).unwrap();
+        assert_eq!(e.data, {
+            let mut d = (t.data)("nba");
+            d.set_max_windows(Some(cap));
+            d
+        });
+        assert_eq!(e.training().epochs, 12);
+        // The full profile is untouched: its runs stay valid.
+        let full = experiment(
+            t,
+            "groupnet",
+            "nba",
+            "B",
+            0,
+            &Profile {
+                quick: false,
+                ..quick()
+            },
+        );
+        assert_eq!(full.unwrap().data, (t.data)("nba"));
+        assert!(WindowCap::from_flag(&[1024, 0, 5]).is_err());
+        assert!(WindowCap::from_flag(&[1024, 5]).is_err());
     }
 }
 
