@@ -10,6 +10,7 @@ mod config_under_fire;
 mod data;
 mod datasource;
 mod device;
+mod device_check;
 mod experiment;
 mod paper;
 mod plot;
@@ -136,6 +137,9 @@ enum Command {
     /// Graph-TERN: the two anchorings of SSWNP's noisy view, a short run each from the same
     /// start, scored on validation windows.
     GraphTernAnchor(anchor::AnchorRun),
+    /// Graph-TERN on two devices (e.g. wgpu against flex) from the same weights, windows and
+    /// random draws: trajectories, losses and gradients compared, and the time of each.
+    DeviceCheck(device_check::DeviceCheck),
     /// Peak-memory probe used by `bench` (one configuration per process).
     #[command(hide = true)]
     BenchMemory {
@@ -490,6 +494,7 @@ fn main() -> Result<()> {
             device.as_deref(),
         ),
         Command::BenchMemory { backend, variant } => bench::memory_probe(&backend, &variant),
+        Command::DeviceCheck(a) => device_check::run(a),
         Command::Reproduce(r) => {
             let target = reproduce::target(&r.target)?;
             let (device_name, device) = device::resolve(r.common.device.as_deref())?;
