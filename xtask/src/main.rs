@@ -140,6 +140,22 @@ enum Command {
     /// Graph-TERN on two devices (e.g. wgpu against flex) from the same weights, windows and
     /// random draws: trajectories, losses and gradients compared, and the time of each.
     DeviceCheck(device_check::DeviceCheck),
+    /// Flex's rate on Graph-TERN's costliest conv shape against a matmul (a diagnostic).
+    #[command(hide = true)]
+    ConvProbe {
+        #[arg(long, default_value_t = 40)]
+        batch: usize,
+        #[arg(long, default_value_t = 16)]
+        channels: usize,
+        #[arg(long, default_value_t = 20)]
+        rows: usize,
+        #[arg(long, default_value_t = 500)]
+        width: usize,
+        #[arg(long, default_value_t = 7)]
+        kernel: usize,
+        #[arg(long, default_value_t = 3)]
+        reps: usize,
+    },
     /// Peak-memory probe used by `bench` (one configuration per process).
     #[command(hide = true)]
     BenchMemory {
@@ -495,6 +511,14 @@ fn main() -> Result<()> {
         ),
         Command::BenchMemory { backend, variant } => bench::memory_probe(&backend, &variant),
         Command::DeviceCheck(a) => device_check::run(a),
+        Command::ConvProbe {
+            batch,
+            channels,
+            rows,
+            width,
+            kernel,
+            reps,
+        } => bench::conv_probe(batch, channels, rows, width, kernel, reps),
         Command::Reproduce(r) => {
             let target = reproduce::target(&r.target)?;
             let (device_name, device) = device::resolve(r.common.device.as_deref())?;
