@@ -225,8 +225,8 @@ pub fn target(name: &str) -> Result<&'static Target> {
     })
 }
 
-/// How big a reproduction is.
-#[derive(Clone, Debug, PartialEq)]
+/// How big a reproduction is (the default: the original's schedule on every window).
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Profile {
     /// Few windows, one epoch, one evaluation repeat.
     pub quick: bool,
@@ -684,6 +684,12 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
         "- evaluation: the model's own protocol (see `cargo xtask eval`), selection: lowest validation loss; device: {}",
         a.device_name
     )?;
+    if let Some(cap) = a.profile.max_windows {
+        match schedule_estimate(a, model, cap) {
+            Ok(line) => writeln!(md, "- {line}")?,
+            Err(e) => eprintln!("[{}/{model}] no schedule estimate: {e:#}", t.name),
+        }
+    }
     writeln!(
         md,
         "- written at commit {} by `cargo xtask reproduce {}{}{} --models {model}` (training and test evaluation of the {} runs below: {:.0} s in all, from their summaries; this invocation: {wall:.0} s); every run directory is under `{}`",
@@ -869,6 +875,43 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
     println!("{md}");
     println!("wrote {} and {}", md_path.display(), csv_path.display());
     Ok(())
+}
+
+/// The original schedule's cost on this device, extrapolated from a window-capped learning run:
+/// its mean epoch time per training window, times the full training part's windows and the
+/// original's epoch count. Epoch time here includes the validation pass, which shrinks with the
+/// cap too, so the per-window scaling holds for both.
+fn schedule_estimate(a: &Args, model: &str, cap: WindowCap) -> Result<String> {
+    let t = a.target;
+    let split = t.splits[0];
+    let full = experiment(t, model, split, B.name, 0, &Profile::default())?;
+    let epochs = full.training().epochs;
+    let windows = crate::datasource::load(&full.data, &a.data_dir)?
+        .train
+        .len();
+    let per_variant = |v: &str| -> Option<f64> {
+        let runs = finished(a, model, split, v);
+        let s: Vec<f64> = runs
+            .iter()
+            .map(|f| f.summary.epoch_s)
+            .filter(|s| *s > 0.0)
+            .collect();
+        (!s.is_empty()).then(|| s.iter().sum::<f64>() / s.len() as f64)
+    };
+    let (Some(b), Some(sw)) = (per_variant(B.name), per_variant(SSWNP.name)) else {
+        bail!("no finished B and B+SSWNP runs yet");
+    };
+    let scale = windows as f64 / cap.train.min(windows).max(1) as f64;
+    let (b_full, s_full) = (b * scale, sw * scale);
+    Ok(format!(
+        "estimate of the original schedule on this device ({}): one epoch over all {windows} training windows of {split} ≈ {:.1} min (B) / {:.1} min (B+SSWNP), the original's {epochs} epochs ≈ {:.1} h / {:.1} h, i.e. {:.1} h for the pair per seed (these runs' mean s/epoch × {scale:.1}, the full training part over the cap; no GPU measured here)",
+        a.device_name,
+        b_full / 60.0,
+        s_full / 60.0,
+        b_full * epochs as f64 / 3600.0,
+        s_full * epochs as f64 / 3600.0,
+        (b_full + s_full) * epochs as f64 / 3600.0,
+    ))
 }
 
 fn profile_flags(p: &Profile) -> String {
@@ -1275,12 +1318,7 @@ mod tests {
     fn quick() -> Profile {
         Profile {
             quick: true,
-            epochs: None,
-            patience: None,
-            repeats: None,
-            skip_non_finite: false,
-            grad_clip_norm: None,
-            max_windows: None,
+            ..Default::default()
         }
     }
 
