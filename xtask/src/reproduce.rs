@@ -692,13 +692,18 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
     }
     writeln!(
         md,
-        "- written at commit {} by `cargo xtask reproduce {}{}{} --models {model}` (training and test evaluation of the {} runs below: {:.0} s in all, from their summaries; this invocation: {wall:.0} s); every run directory is under `{}`",
+        "- written at commit {} by `cargo xtask reproduce {}{}{}{} --models {model}` (training and test evaluation of the {} runs below: {:.0} s in all, from their summaries; this invocation: {wall:.0} s); every run directory is under `{}`",
         commit(),
         t.name,
         profile_flags(&a.profile),
         match a.seeds.as_slice() {
             [0] => String::new(),
             s => format!(" --seeds {}", s.len()),
+        },
+        if a.variants.len() == variants(t).len() {
+            String::new()
+        } else {
+            format!(" --variants {}", a.variants.join(","))
         },
         runs_wall.0,
         runs_wall.1,
