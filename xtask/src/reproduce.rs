@@ -903,19 +903,25 @@ fn schedule_estimate(a: &Args, model: &str, cap: WindowCap) -> Result<String> {
             .collect();
         (!s.is_empty()).then(|| s.iter().sum::<f64>() / s.len() as f64)
     };
-    let (Some(b), Some(sw)) = (per_variant(B.name), per_variant(SSWNP.name)) else {
-        bail!("no finished B and B+SSWNP runs yet");
-    };
     let scale = windows as f64 / cap.train.min(windows).max(1) as f64;
-    let (b_full, s_full) = (b * scale, sw * scale);
+    let parts: Vec<String> = [B.name, SSWNP.name]
+        .into_iter()
+        .filter_map(|v| {
+            let full = per_variant(v)? * scale;
+            Some(format!(
+                "{v}: one epoch ≈ {:.1} min, {epochs} epochs ≈ {:.1} h",
+                full / 60.0,
+                full * epochs as f64 / 3600.0
+            ))
+        })
+        .collect();
+    if parts.is_empty() {
+        bail!("no finished run yet");
+    }
     Ok(format!(
-        "estimate of the original schedule on this device ({}): one epoch over all {windows} training windows of {split} ≈ {:.1} min (B) / {:.1} min (B+SSWNP), the original's {epochs} epochs ≈ {:.1} h / {:.1} h, i.e. {:.1} h for the pair per seed (these runs' mean s/epoch × {scale:.1}, the full training part over the cap; no GPU measured here)",
+        "estimate of the original schedule on this device ({}), over all {windows} training windows of {split}: {} (these runs' mean s/epoch × {scale:.1}, the full training part over the cap; no GPU measured here)",
         a.device_name,
-        b_full / 60.0,
-        s_full / 60.0,
-        b_full * epochs as f64 / 3600.0,
-        s_full * epochs as f64 / 3600.0,
-        (b_full + s_full) * epochs as f64 / 3600.0,
+        parts.join("; ")
     ))
 }
 
