@@ -919,7 +919,7 @@ fn schedule_estimate(a: &Args, model: &str, cap: WindowCap) -> Result<String> {
         bail!("no finished run yet");
     }
     Ok(format!(
-        "estimate of the original schedule on this device ({}), over all {windows} training windows of {split}: {} (these runs' mean s/epoch × {scale:.1}, the full training part over the cap; no GPU measured here)",
+        "estimate of the original schedule on this device ({}), over all {windows} training windows of {split}: {} (these runs' mean s/epoch × {scale:.1}, the full training part over the cap; the epoch times are as measured, under whatever else shared the machine; no GPU measured here)",
         a.device_name,
         parts.join("; ")
     ))
