@@ -202,6 +202,7 @@ fn a_nan_step_stops_training_with_its_place_or_is_skipped_and_counted() {
         epoch: 1,
         step: 3,
         term: NonFiniteTerm::CleanLoss,
+        parameters: Vec::new(),
     };
     assert!(
         matches!(&err, TrainError::NonFinite(e) if *e == want),

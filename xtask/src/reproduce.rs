@@ -548,7 +548,10 @@ impl Cell {
             if let Some(d) = &f.summary.diverged {
                 c.diverged.push(format!(
                     "seed {}: {} non-finite at epoch {} step {}",
-                    f.seed, d.term, d.epoch, d.step
+                    f.seed,
+                    d.what(),
+                    d.epoch,
+                    d.step
                 ));
                 continue;
             }

@@ -162,7 +162,7 @@ impl ModelVisitor for TrainVisit<'_> {
             Err(TrainError::NonFinite(event)) => {
                 let s = TrainSummary {
                     fit: None,
-                    diverged: Some(event),
+                    diverged: Some(event.clone()),
                     test: None,
                     wall_s: train_s,
                     epoch_s: 0.0,

@@ -69,6 +69,19 @@
 //!    (−1.06 vs −0.96 per window). The differences are within the noise of so short a run;
 //!    `Clean` is kept as the default for its (marginally) lower validation loss, the
 //!    original's model-selection criterion.
+//! 11. **Wild endpoint samples** in training. An untrained mixture can draw finite but absurd
+//!    endpoints (seen training eth from scratch: 2.7e16 m per frame at epoch 1, step 4). Such a
+//!    draw is outside the guided radius, so the original multiplies its refinement MSE by
+//!    `valid = 0`; but its activations overflow, and where the MSE itself overflows `inf · 0`
+//!    makes the window's loss NaN (skipped), while where only the activations do, the
+//!    original's own backward turns `0 · inf` into NaN gradients. On the packed axis either one
+//!    poisons every refinement weight of the batch (the port's run stopped on a non-finite
+//!    gradient at epoch 1, step 14). Here a training endpoint farther than
+//!    [`model::WILD_ENDPOINT_M`] (1 km per frame) enters the refinement as 0; its MSE still
+//!    counts 0 (`valid = 0`), its window is still scored (the original would skip a window
+//!    whose MSE overflowed), and the other pedestrians of its sample see it, through the graph,
+//!    at its last observed position instead of kilometres away. Validation and test are
+//!    unchanged.
 
 pub mod adjacency;
 pub mod augment;

@@ -212,6 +212,10 @@ impl PackedObs {
     }
 }
 
+/// In training, endpoint samples farther than this per frame (m) enter the refinement as 0
+/// (deviation 11): 1 km per 0.4 s is no pedestrian's motion, and far outside any guided radius.
+pub const WILD_ENDPOINT_M: f64 = 1e3;
+
 /// Output of the refinement branch.
 #[derive(Clone, Debug)]
 pub struct Refined {
@@ -370,7 +374,9 @@ impl GraphTern {
     /// Those endpoints are replaced by 0 before the network and the output set to NaN after
     /// it: on the packed axis, their NaN activations would otherwise meet the zero gradient of
     /// the skipped window in every shared weight's gradient (`0 · NaN`), poisoning the step of
-    /// the whole batch. Every finite window's values are unchanged.
+    /// the whole batch. Every finite window's values are unchanged. With `drop_edge` (training)
+    /// an endpoint beyond [`WILD_ENDPOINT_M`] is also replaced by 0 before the network, for
+    /// the same reason (deviation 11).
     pub fn refine<R: Draws>(
         &self,
         obs: &PackedObs,
@@ -410,6 +416,19 @@ impl GraphTern {
             .greater_elem(0.0)
             .unsqueeze_dim(2); // [S, P, 1]
         let endpoints = endpoints.mask_fill(bad.clone().expand([s, p, 2]), 0.0);
+        let endpoints = if drop_edge {
+            // A finite but absurd GMM draw (an untrained mixture's) lies far outside the
+            // guided radius, so its MSE is multiplied by `valid = 0` anyway; left in, its
+            // activations can overflow and `0 · inf` poisons every refinement gradient.
+            let wild = endpoints
+                .clone()
+                .abs()
+                .max_dim(2)
+                .greater_elem(WILD_ENDPOINT_M); // [S, P, 1]
+            endpoints.mask_fill(wild.expand([s, p, 2]), 0.0)
+        } else {
+            endpoints
+        };
         let bad: Tensor<4, Bool> = bad.unsqueeze_dim::<4>(1).expand([s, t, p, 2]);
         let v_pred = endpoints.unsqueeze_dim::<4>(1).expand([s, t, p, 2]); // [S, T, P, 2]
         let initial =

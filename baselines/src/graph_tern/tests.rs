@@ -573,3 +573,57 @@ fn a_skipped_non_finite_window_leaves_every_gradient_of_a_mixed_batch_finite() {
         v.bad, v.seen
     );
 }
+
+#[test]
+fn a_wild_but_finite_endpoint_sample_leaves_its_window_scored_and_every_gradient_finite() {
+    // Regression (eth, training from scratch, epoch 1 step 14): an untrained GMM drew an
+    // endpoint displacement of ~1e16 m per frame; the refinement's activations of that sample
+    // overflowed to inf, its MSE was multiplied by `valid = 0` (outside the guided radius), and
+    // `0 · inf` made the gradient of every refinement weight NaN although the loss was finite.
+    let ad = Device::flex().autodiff();
+    let scenes = fixture_windows();
+    let picked: Vec<Scene> = scenes.into_iter().take(6).collect();
+    let batch = PackedScenes::new(&picked, &ad).unwrap();
+    let model = test_model(&ad);
+    let mut draws = HostDraws::new(5);
+    let fe = model.control_features(&batch.obs, true, &mut draws);
+    let (_, mut gmm) = model.control_points(fe, &batch.obs.layout);
+    // One pedestrian's first component far away, and almost all of its weight.
+    let [p, k, m, _] = gmm.mu.dims();
+    let mut far = vec![0.0f32; p * k * m * 2];
+    let mut lg = vec![0.0f32; p * k * m];
+    for kk in 0..k {
+        far[(kk * m) * 2] = 1e30;
+        lg[kk * m] = 50.0;
+    }
+    gmm.mu = gmm.mu.clone() + Tensor::<4>::from_data(TensorData::new(far, [p, k, m, 2]), &ad);
+    gmm.logits = gmm.logits.clone() + Tensor::<3>::from_data(TensorData::new(lg, [p, k, m]), &ad);
+    let future = batch.future.clone();
+    let rel = crate::common::displacement::future_rel(
+        future.clone(),
+        batch.obs.last().reshape([p, 1, 2]),
+        1,
+    );
+    let dest = rel.clone().mean_dim(1).reshape([p, 2]);
+    let (endpoints, valid) =
+        model.guided_endpoints(&gmm, &batch.obs, dest, model.samples, &mut draws);
+    let wild = floats(endpoints.clone().abs().max())[0];
+    assert!(wild > 1e20, "the test needs a wild sample: {wild}");
+    let refined = model.refine(&batch.obs, endpoints, true, &mut draws);
+    let l = model.window_losses(&gmm, &refined, valid, future, rel, &batch.obs.layout, true);
+    let pw = floats(l.per_window.clone());
+    assert!(pw.iter().all(|v| v.is_finite()), "{pw:?}");
+    let grads = GradientsParams::from_grads(l.total.backward(), &model);
+    let mut v = AllFinite {
+        grads: &grads,
+        bad: 0,
+        seen: 0,
+    };
+    model.visit(&mut v);
+    assert!(v.seen > 10, "too few gradients: {}", v.seen);
+    assert_eq!(
+        v.bad, 0,
+        "{} of {} parameter gradients are not finite",
+        v.bad, v.seen
+    );
+}

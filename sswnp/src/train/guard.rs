@@ -49,7 +49,7 @@ impl std::fmt::Display for NonFiniteTerm {
 }
 
 /// Where a non-finite value first appeared.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct NonFiniteEvent {
     /// 1-based epoch.
     pub epoch: usize,
@@ -57,6 +57,25 @@ pub struct NonFiniteEvent {
     pub step: usize,
     /// The first term found non-finite (clean loss, then noisy loss, then `L_ss`).
     pub term: NonFiniteTerm,
+    /// For [`NonFiniteTerm::Gradient`]: the parameters whose gradient holds a NaN or an
+    /// infinity, as module paths (`trcnns.2.c_conv.weight`), at most
+    /// [`MAX_NAMED_PARAMETERS`].
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub parameters: Vec<String>,
+}
+
+/// How many non-finite parameters a [`NonFiniteEvent`] names.
+pub const MAX_NAMED_PARAMETERS: usize = 8;
+
+impl NonFiniteEvent {
+    /// `"a gradient (in trcnns.2.c_conv.weight, …)"`, or the term alone.
+    pub fn what(&self) -> String {
+        if self.parameters.is_empty() {
+            self.term.to_string()
+        } else {
+            format!("{} (in {})", self.term, self.parameters.join(", "))
+        }
+    }
 }
 
 /// Shared between the model copies burn-train makes and [`fit`](super::fit).
@@ -90,6 +109,12 @@ impl NonFiniteGuard {
     /// Records a non-finite step. Returns true when the step must be skipped (its update
     /// dropped); with [`NonFinitePolicy::Stop`] it also asks burn-train to stop.
     pub(crate) fn report(&self, event: NonFiniteEvent) -> bool {
+        let message = format!(
+            "non-finite {} at epoch {}, step {}",
+            event.what(),
+            event.epoch,
+            event.step
+        );
         let mut first = self.first.lock().unwrap_or_else(|e| e.into_inner());
         if first.is_none() {
             *first = Some(event);
@@ -97,10 +122,7 @@ impl NonFiniteGuard {
         drop(first);
         self.skipped.fetch_add(1, Ordering::SeqCst);
         if self.policy == NonFinitePolicy::Stop {
-            self.interrupter.stop(Some(&format!(
-                "non-finite {} at epoch {}, step {}",
-                event.term, event.epoch, event.step
-            )));
+            self.interrupter.stop(Some(&message));
         }
         true
     }
@@ -112,7 +134,7 @@ impl NonFiniteGuard {
 
     /// The first non-finite step, if any.
     pub fn first(&self) -> Option<NonFiniteEvent> {
-        *self.first.lock().unwrap_or_else(|e| e.into_inner())
+        self.first.lock().unwrap_or_else(|e| e.into_inner()).clone()
     }
 
     /// The policy.

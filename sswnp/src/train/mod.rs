@@ -40,7 +40,9 @@ pub use checkpoint::{
 };
 pub use clip::clip_grad_global_norm;
 pub use curves::{Curve, CurvePoint, read_curves};
-pub use guard::{NonFiniteEvent, NonFiniteGuard, NonFinitePolicy, NonFiniteTerm};
+pub use guard::{
+    MAX_NAMED_PARAMETERS, NonFiniteEvent, NonFiniteGuard, NonFinitePolicy, NonFiniteTerm,
+};
 pub use loader::EpochLoader;
 pub use metric::{DisplacementMetric, ScalarMetric};
 pub use output::{DisplacementInput, ScalarInput, ScalarKind, SswnpOutput};
@@ -227,7 +229,7 @@ pub enum TrainError {
     /// A loss term or a gradient went NaN or infinite (policy [`NonFinitePolicy::Stop`]).
     #[error(
         "training diverged: {} became non-finite at epoch {}, step {} (set training.non_finite: Skip to skip such steps)",
-        .0.term, .0.epoch, .0.step
+        .0.what(), .0.epoch, .0.step
     )]
     NonFinite(NonFiniteEvent),
 }

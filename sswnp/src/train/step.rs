@@ -4,7 +4,7 @@ use burn::optim::GradientsParams;
 use burn::prelude::*;
 use burn::train::{InferenceStep, TrainOutput, TrainStep};
 
-use super::guard::{NonFiniteEvent, NonFiniteTerm, first_non_finite_loss};
+use super::guard::{MAX_NAMED_PARAMETERS, NonFiniteEvent, NonFiniteTerm, first_non_finite_loss};
 use super::output::SswnpOutput;
 use crate::metrics::{MinReduction, min_displacement};
 use crate::predictor::Predictor;
@@ -32,18 +32,19 @@ impl<P: Predictor> TrainStep for Sswnp<P> {
             Some(_) => GradientsParams::new(),
             None => GradientsParams::from_grads(losses.total.backward(), self),
         };
-        let bad = bad_loss.or_else(|| {
+        let bad = bad_loss.map(|term| (term, Vec::new())).or_else(|| {
             self.guard
                 .as_ref()
                 .filter(|_| !grads_finite(self, &grads))
-                .map(|_| NonFiniteTerm::Gradient)
+                .map(|_| (NonFiniteTerm::Gradient, non_finite_parameters(self, &grads)))
         });
         let mut grads = match (bad, &self.guard) {
-            (Some(term), Some(guard)) => {
+            (Some((term, parameters)), Some(guard)) => {
                 guard.report(NonFiniteEvent {
                     epoch: epoch + 1,
                     step: step + 1,
                     term,
+                    parameters,
                 });
                 GradientsParams::new()
             }
@@ -95,6 +96,50 @@ fn grads_finite<M: Module>(module: &M, grads: &GradientsParams) -> bool {
         .unwrap_or(false)
 }
 
+/// The module paths of the parameters whose gradient holds a NaN or an infinity, at most
+/// [`MAX_NAMED_PARAMETERS`] (one read per parameter: only on the failure path).
+fn non_finite_parameters<M: Module>(module: &M, grads: &GradientsParams) -> Vec<String> {
+    struct Names<'a> {
+        grads: &'a GradientsParams,
+        path: Vec<String>,
+        found: Vec<String>,
+    }
+    impl burn::module::ModuleVisitor for Names<'_> {
+        fn enter_module(&mut self, name: &str, _container_type: &str) {
+            self.path.push(name.to_string());
+        }
+        fn exit_module(&mut self, _name: &str, _container_type: &str) {
+            self.path.pop();
+        }
+        fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
+            if self.found.len() >= MAX_NAMED_PARAMETERS {
+                return;
+            }
+            let Some(g) = self.grads.get::<D>(param.id) else {
+                return;
+            };
+            let finite = g
+                .abs()
+                .sum()
+                .into_data()
+                .convert::<f32>()
+                .try_to_vec::<f32>()
+                .map(|x| x.iter().all(|x| x.is_finite()))
+                .unwrap_or(false);
+            if !finite {
+                self.found.push(self.path.join("."));
+            }
+        }
+    }
+    let mut v = Names {
+        grads,
+        path: Vec::new(),
+        found: Vec::new(),
+    };
+    module.visit(&mut v);
+    v.found
+}
+
 impl<P: Predictor> InferenceStep for Sswnp<P> {
     type Input = SceneBatch;
     type Output = SswnpOutput;
@@ -126,5 +171,34 @@ impl<P: Predictor> InferenceStep for Sswnp<P> {
             displacement,
             scenes,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::nn::{Linear, LinearConfig};
+
+    use super::*;
+
+    #[derive(Module, Debug)]
+    struct Two {
+        a: Linear,
+        b: Linear,
+    }
+
+    #[test]
+    fn a_non_finite_gradient_is_named_by_its_module_path() {
+        let device = Device::flex().autodiff();
+        let model = Two {
+            a: LinearConfig::new(2, 2).init(&device),
+            b: LinearConfig::new(2, 1).with_bias(false).init(&device),
+        };
+        let x = Tensor::<2>::zeros([1, 2], &device);
+        // b's output is exactly 0, so √ has an infinite derivative there; a's loss is finite.
+        let loss = model.a.forward(x.clone()).sum() + model.b.forward(x).sqrt().sum();
+        assert!(loss.clone().into_scalar::<f32>().is_finite());
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        assert!(!grads_finite(&model, &grads));
+        assert_eq!(non_finite_parameters(&model, &grads), vec!["b.weight"]);
     }
 }
