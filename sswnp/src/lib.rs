@@ -96,4 +96,4 @@ pub mod wrapper;
 
 pub use predictor::{LossReduction, Predictor};
 pub use scene::{Observed, Scene, SceneBatch, SceneBatcher, SceneMeta, Target};
-pub use wrapper::{Sswnp, SswnpConfig, SswnpConfigError, SswnpLosses, materialize};
+pub use wrapper::{LossPart, Sswnp, SswnpConfig, SswnpConfigError, SswnpLosses, materialize};

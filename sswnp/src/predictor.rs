@@ -77,6 +77,15 @@ pub trait Predictor: Module + ModuleDisplay + core::fmt::Debug + Send + 'static 
     fn encode_views(&self, clean: &Observed, noisy: &Observed) -> (Self::Features, Self::Features) {
         (self.encode(clean), self.encode(noisy))
     }
+
+    /// Whether [`Self::encode_views`] builds the two views' autodiff graphs apart, as the
+    /// default does. The training step then back-propagates the clean view's loss before it
+    /// builds the noisy one's, so only one view's graph is held at a time. An override that
+    /// encodes both views in one pass shares their graph and must return false (Burn cannot
+    /// run a second backward pass through a consumed graph).
+    fn separate_views(&self) -> bool {
+        true
+    }
 }
 
 /// How a predictor's `L_tp` reduces over the scenes of a batch (see

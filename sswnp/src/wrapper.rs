@@ -151,6 +151,30 @@ pub struct SswnpLosses {
     pub ss: Tensor<1>,
 }
 
+/// A part of `L_total` that the training step back-propagates on its own (see
+/// [`Sswnp::train_by_view`]): each term is `[1]`, absent when not part of it.
+#[derive(Clone, Debug)]
+pub struct LossPart {
+    /// `L_tp` of the clean view.
+    pub clean: Option<Tensor<1>>,
+    /// `L_tp` of the noisy view (with SC).
+    pub noisy: Option<Tensor<1>>,
+    /// The part's terms of `L_ss` (unweighted; with NP).
+    pub ss: Option<Tensor<1>>,
+}
+
+impl LossPart {
+    /// `L_tp(clean) + L_tp(noisy) + λ·L_ss` over the terms the part holds, `[1]`.
+    pub fn total(&self, lambda: f64) -> Tensor<1> {
+        let ss = self.ss.clone().map(|ss| ss.mul_scalar(lambda));
+        [self.clean.clone(), self.noisy.clone(), ss]
+            .into_iter()
+            .flatten()
+            .reduce(|a, b| a + b)
+            .expect("a loss part holds at least one term")
+    }
+}
+
 impl<P: Predictor> Sswnp<P> {
     /// The settings this module was built with.
     pub fn settings(&self) -> SswnpSettings {
@@ -244,6 +268,70 @@ impl<P: Predictor> Sswnp<P> {
             sup,
             clean,
             ss,
+        }
+    }
+
+    /// [`Self::forward_train`] in parts, for the training step. Where the predictor builds
+    /// the two views' graphs apart ([`Predictor::separate_views`]), the clean view's part of
+    /// `L_total` is built and handed to `each` (which back-propagates it) before the noisy
+    /// view's part is built, so only one view's loss graph is alive at a time (otherwise a
+    /// two-view step holds both); else, and for the baseline, there is one part. The parts sum
+    /// to `forward_train`'s `total` and every random number is drawn in the same order, so
+    /// the summed gradients are `L_total`'s up to float rounding. `each` returns false to
+    /// stop; later parts are then not built.
+    pub fn train_by_view(&self, batch: SceneBatch, mut each: impl FnMut(LossPart) -> bool) {
+        let batch = self.predictor.augment(batch);
+        let s = self.settings;
+        let p = &self.predictor;
+        if !s.consistency && !s.noise_prediction {
+            let clean = p.loss(&p.encode(&batch.observed), &batch.target);
+            each(LossPart {
+                clean: Some(clean),
+                noisy: None,
+                ss: None,
+            });
+            return;
+        }
+        let noise_mask = p.noise_mask(&batch.observed);
+        let phi = sample_waypoint_noise(&batch.observed, noise_mask.clone(), s.omega);
+        let noisy = batch
+            .observed
+            .with_past(batch.observed.past.clone() + phi.clone());
+        let (f_clean, f_noisy) = p.encode_views(&batch.observed, &noisy);
+        // L_ss is averaged over the waypoints that may be noised, not every point; each view's
+        // term is the MSE of its own predictions (their sum is `forward_train`'s `L_ss`).
+        let wm = noise_mask * batch.observed.past_mask.clone();
+        let term = |f: &P::Features, target: Tensor<4>| -> Option<Tensor<1>> {
+            let head = self.head.as_ref().filter(|_| s.noise_prediction)?;
+            let pred = head.forward(p.agent_features(f));
+            Some(match p.loss_reduction() {
+                LossReduction::Mean => masked_mse(pred, target, wm.clone()),
+                LossReduction::SumOverScenes => masked_mse_scene_sum(pred, target, wm.clone()),
+            })
+        };
+        let clean = LossPart {
+            clean: Some(p.loss(&f_clean, &batch.target)),
+            noisy: None,
+            ss: term(&f_clean, phi.zeros_like()),
+        };
+        drop(f_clean);
+        let noisy_part = || LossPart {
+            clean: None,
+            noisy: s.consistency.then(|| p.loss(&f_noisy, &batch.target)),
+            ss: term(&f_noisy, phi.clone()),
+        };
+        if p.separate_views() {
+            if each(clean) {
+                each(noisy_part());
+            }
+        } else {
+            let n = noisy_part();
+            let ss = [clean.ss, n.ss].into_iter().flatten().reduce(|a, b| a + b);
+            each(LossPart {
+                clean: clean.clean,
+                noisy: n.noisy,
+                ss,
+            });
         }
     }
 

@@ -496,3 +496,58 @@ fn predictions_record_the_noisy_observation() {
         assert_eq!(a.noisy_past, b.noisy_past);
     }
 }
+
+#[test]
+fn back_propagating_the_views_apart_gives_the_gradient_of_l_total() {
+    use burn::optim::{GradientsAccumulator, GradientsParams};
+    let _rng = rng_lock();
+    let device = Device::flex().autodiff();
+    device.seed(3);
+    let m = SswnpConfig::new(0.1, 0.5)
+        .init(tiny(&device), 4, &device)
+        .unwrap();
+    let batch = || SceneBatcher::default().batch_scenes(&scenes(), &device);
+    device.seed(11);
+    let joint = m.forward_train(batch());
+    let total = joint.total.clone().into_scalar::<f32>();
+    let want = GradientsParams::from_grads(joint.total.backward(), &m);
+    device.seed(11);
+    let mut acc = GradientsAccumulator::new();
+    let mut parts = Vec::new();
+    m.train_by_view(batch(), |part| {
+        let t = part.total(0.5);
+        parts.push(t.clone().into_scalar::<f32>());
+        acc.accumulate(&m, GradientsParams::from_grads(t.backward(), &m));
+        true
+    });
+    let got = acc.grads();
+    assert_eq!(parts.len(), 2, "the clean and the noisy part");
+    assert!(
+        (parts.iter().sum::<f32>() - total).abs() < 1e-5 * total.abs().max(1.0),
+        "{parts:?} vs {total}"
+    );
+    struct Diff<'a> {
+        a: &'a GradientsParams,
+        b: &'a GradientsParams,
+        max: f32,
+        seen: usize,
+    }
+    impl burn::module::ModuleVisitor for Diff<'_> {
+        fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
+            if let (Some(a), Some(b)) = (self.a.get::<D>(param.id), self.b.get::<D>(param.id)) {
+                self.seen += 1;
+                self.max = self.max.max((a - b).abs().max().into_scalar::<f32>());
+            }
+        }
+    }
+    let mut d = Diff {
+        a: &want,
+        b: &got,
+        max: 0.0,
+        seen: 0,
+    };
+    m.visit(&mut d);
+    // enc, dec and the head's three layers, weights and biases.
+    assert_eq!(d.seen, 10, "every parameter has a gradient in both");
+    assert!(d.max < 1e-6, "max gradient difference {}", d.max);
+}

@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use anyhow::{Context, Result, bail};
-use burn::optim::{AdamConfig, GradientsParams};
+use burn::optim::AdamConfig;
+use burn::train::TrainStep;
 use sswnp::{SceneBatcher, SswnpConfig};
 use sswnp_baselines::reference::GruPredictorConfig;
 use sswnp_datasets::synthetic::{SyntheticConfig, generate};
@@ -139,10 +140,9 @@ pub fn memory_probe(backend: &str, variant: &str) -> Result<()> {
     let mut t = std::time::Duration::ZERO;
     for i in 0..30 {
         let start = std::time::Instant::now();
-        let l = model.forward_train(batch.clone());
-        let g = GradientsParams::from_grads(l.total.backward(), &model);
-        model = opt.step(1e-3, model.clone(), g);
-        let _ = l.clean.into_scalar::<f32>();
+        let out = TrainStep::step(&model, batch.clone());
+        model = opt.step(1e-3, model.clone(), out.grads);
+        let _ = out.item.clean.into_scalar::<f32>();
         if i >= 5 {
             t += start.elapsed();
         }
@@ -234,11 +234,11 @@ pub fn graph_tern_probe(
     for i in 0..warmup + steps {
         let start = std::time::Instant::now();
         let cpu0 = cpu_ms();
-        let l = model.forward_train(batch.clone());
-        let g = GradientsParams::from_grads(l.total.backward(), &model);
-        model = opt.step(1e-4, model.clone(), g);
+        // The training loop's own step (one backward pass per view where the model allows).
+        let out = TrainStep::step(&model, batch.clone());
+        model = opt.step(1e-4, model.clone(), out.grads);
         // Reading a value forces the lazy backend to finish the step.
-        let _ = l.clean.into_scalar::<f32>();
+        let _ = out.item.clean.into_scalar::<f32>();
         if i >= warmup {
             step_ms.push(start.elapsed().as_secs_f64() * 1e3);
             step_cpu_ms.push(cpu_ms() - cpu0);

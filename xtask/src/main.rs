@@ -2,6 +2,7 @@
 //! (`registry/`), the experiment configs (`experiment.rs`, `datasource.rs`) and the reproduce
 //! targets (`reproduce.rs`).
 
+mod alloc;
 mod anchor;
 mod bench;
 mod checkpoint;
@@ -344,6 +345,7 @@ fn args_label(dir: Option<&std::path::Path>) -> String {
 }
 
 fn main() -> Result<()> {
+    alloc::keep_freed_memory();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()

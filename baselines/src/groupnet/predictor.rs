@@ -61,6 +61,11 @@ impl Predictor for GroupNet {
             .total
     }
 
+    // One pass for both views: their graphs are shared.
+    fn separate_views(&self) -> bool {
+        false
+    }
+
     fn encode_views(
         &self,
         clean: &Observed,

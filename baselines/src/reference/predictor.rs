@@ -19,6 +19,11 @@ impl Predictor for GruPredictor {
         )
     }
 
+    // One pass for both views: their graphs are shared.
+    fn separate_views(&self) -> bool {
+        false
+    }
+
     // Agents are encoded independently, so both views can share one pass: half the GRU
     // launches, which is what dominates at these sizes.
     fn encode_views(&self, clean: &Observed, noisy: &Observed) -> (GruFeatures, GruFeatures) {

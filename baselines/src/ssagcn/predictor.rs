@@ -48,6 +48,11 @@ impl Predictor for Ssagcn {
         self.trajectory_loss(features, target)
     }
 
+    // One pass for both views: their graphs are shared.
+    fn separate_views(&self) -> bool {
+        false
+    }
+
     /// Both views in one batched pass. The noisy view keeps the clean anchor, so its target
     /// displacements (and decoded positions) start from the clean last observed point, as the
     /// original's `V_tr` does (spec §6.5).

@@ -7,7 +7,6 @@
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use burn::prelude::*;
 use burn::train::Interrupter;
 use serde::{Deserialize, Serialize};
 
@@ -140,35 +139,5 @@ impl NonFiniteGuard {
     /// The policy.
     pub fn policy(&self) -> NonFinitePolicy {
         self.policy
-    }
-}
-
-/// The first non-finite term among the step's losses, in the order clean, noisy, `L_ss`,
-/// total. `clean`, `sup` (clean + noisy) and `ss` are `[1]`; one read for all four.
-pub(crate) fn first_non_finite_loss(
-    clean: &Tensor<1>,
-    sup: &Tensor<1>,
-    ss: &Tensor<1>,
-    total: &Tensor<1>,
-) -> Option<NonFiniteTerm> {
-    let v = Tensor::cat(
-        vec![clean.clone(), sup.clone(), ss.clone(), total.clone()],
-        0,
-    )
-    .detach()
-    .into_data();
-    let v: Vec<f32> = v.convert::<f32>().try_to_vec().ok()?;
-    let (clean, sup, ss, total) = (v[0], v[1], v[2], v[3]);
-    if !clean.is_finite() {
-        Some(NonFiniteTerm::CleanLoss)
-    } else if !sup.is_finite() {
-        // sup = clean + noisy with a finite clean term: the noisy view's loss is the culprit.
-        Some(NonFiniteTerm::NoisyLoss)
-    } else if !ss.is_finite() {
-        Some(NonFiniteTerm::NoiseLoss)
-    } else if !total.is_finite() {
-        Some(NonFiniteTerm::Total)
-    } else {
-        None
     }
 }

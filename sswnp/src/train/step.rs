@@ -1,15 +1,15 @@
 //! burn-train's `TrainStep` / `InferenceStep` for any `Sswnp<P>`.
 
-use burn::optim::GradientsParams;
+use burn::optim::{GradientsAccumulator, GradientsParams};
 use burn::prelude::*;
 use burn::train::{InferenceStep, TrainOutput, TrainStep};
 
-use super::guard::{MAX_NAMED_PARAMETERS, NonFiniteEvent, NonFiniteTerm, first_non_finite_loss};
+use super::guard::{MAX_NAMED_PARAMETERS, NonFiniteEvent, NonFiniteTerm};
 use super::output::SswnpOutput;
 use crate::metrics::{MinReduction, min_displacement};
 use crate::predictor::Predictor;
 use crate::scene::SceneBatch;
-use crate::wrapper::Sswnp;
+use crate::wrapper::{LossPart, Sswnp};
 
 impl<P: Predictor> TrainStep for Sswnp<P> {
     type Input = SceneBatch;
@@ -23,21 +23,35 @@ impl<P: Predictor> TrainStep for Sswnp<P> {
         }
         let scenes = batch.scenes();
         let (epoch, step) = batch.step_index.unwrap_or((0, 0));
-        let losses = self.forward_train(batch);
-        let bad_loss = self.guard.as_ref().and_then(|_| {
-            first_non_finite_loss(&losses.clean, &losses.sup, &losses.ss, &losses.total)
+        let lambda = self.settings().lambda;
+        let mut acc = GradientsAccumulator::<Self>::new();
+        let mut bad: Option<NonFiniteTerm> = None;
+        // Detached values of the parts' terms, for the logged losses.
+        let (mut clean, mut noisy, mut ss) = (None, None, Vec::new());
+        self.train_by_view(batch, |part| {
+            let total = part.total(lambda);
+            if self.guard.is_some() {
+                bad = first_non_finite_part(&part, &total);
+                if bad.is_some() {
+                    // No backward pass through a NaN: the step's update is empty.
+                    return false;
+                }
+            }
+            let detached = |t: &Option<Tensor<1>>| t.as_ref().map(|t| t.clone().detach());
+            clean = clean.take().or_else(|| detached(&part.clean));
+            noisy = noisy.take().or_else(|| detached(&part.noisy));
+            ss.extend(detached(&part.ss));
+            acc.accumulate(self, GradientsParams::from_grads(total.backward(), self));
+            true
         });
-        let grads = match bad_loss {
-            // No backward pass through a NaN: the step's update is empty.
-            Some(_) => GradientsParams::new(),
-            None => GradientsParams::from_grads(losses.total.backward(), self),
-        };
-        let bad = bad_loss.map(|term| (term, Vec::new())).or_else(|| {
+        let grads = acc.grads();
+        let bad = bad.map(|term| (term, Vec::new())).or_else(|| {
             self.guard
                 .as_ref()
                 .filter(|_| !grads_finite(self, &grads))
                 .map(|_| (NonFiniteTerm::Gradient, non_finite_parameters(self, &grads)))
         });
+        let skipped = bad.is_some();
         let mut grads = match (bad, &self.guard) {
             (Some((term, parameters)), Some(guard)) => {
                 guard.report(NonFiniteEvent {
@@ -53,16 +67,56 @@ impl<P: Predictor> TrainStep for Sswnp<P> {
         if let Some(max_norm) = self.settings().clip_global_norm {
             super::clip::clip_grad_global_norm(self, &mut grads, max_norm);
         }
+        // A part that was never built (after a non-finite one) logs as NaN, like its step.
+        let device = self.devices().into_iter().next().unwrap_or_default();
+        let nan = || Tensor::<1>::from_floats([f32::NAN], &device);
+        let clean = clean.unwrap_or_else(nan);
+        let sup = match noisy {
+            Some(n) => clean.clone() + n,
+            None if skipped && self.settings().consistency => nan(),
+            None => clean.clone(),
+        };
+        let ss = ss
+            .into_iter()
+            .reduce(|a, b| a + b)
+            .unwrap_or_else(|| clean.zeros_like());
         let item = SswnpOutput {
-            loss: losses.total,
-            sup: losses.sup,
-            clean: losses.clean,
-            ss: losses.ss,
+            loss: sup.clone() + ss.clone().mul_scalar(lambda),
+            sup,
+            clean,
+            ss,
             displacement: None,
             scenes,
         };
         TrainOutput { grads, item }
     }
+}
+
+/// The first non-finite term of a loss part, in the order clean `L_tp`, noisy `L_tp`, `L_ss`,
+/// their sum; one read for all four.
+fn first_non_finite_part(part: &LossPart, total: &Tensor<1>) -> Option<NonFiniteTerm> {
+    let zero = || total.zeros_like();
+    let v = Tensor::cat(
+        vec![
+            part.clean.clone().unwrap_or_else(zero),
+            part.noisy.clone().unwrap_or_else(zero),
+            part.ss.clone().unwrap_or_else(zero),
+            total.clone(),
+        ],
+        0,
+    )
+    .detach()
+    .into_data();
+    let v: Vec<f32> = v.convert::<f32>().try_to_vec().ok()?;
+    [
+        NonFiniteTerm::CleanLoss,
+        NonFiniteTerm::NoisyLoss,
+        NonFiniteTerm::NoiseLoss,
+        NonFiniteTerm::Total,
+    ]
+    .into_iter()
+    .zip(v)
+    .find_map(|(term, x)| (!x.is_finite()).then_some(term))
 }
 
 /// Whether every gradient of `module` in `grads` is finite (one read for all of them).
