@@ -19,7 +19,7 @@ tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 mkdir -p "$tmp/data"
 strip -o "$tmp/xtask" "$xtask"
-for d in eth_ucy nba/socialvae/rebound trajnetpp; do
+for d in eth_ucy nba trajnetpp; do
     mkdir -p "$tmp/data/$(dirname "$d")"
     cp -r "$data/$d" "$tmp/data/$d"
 done

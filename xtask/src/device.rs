@@ -22,6 +22,8 @@ pub fn resolve(name: Option<&str>) -> Result<(String, Device)> {
         "wgpu" => Device::wgpu(Default::default()),
         #[cfg(feature = "cuda")]
         "cuda" => Device::cuda(0),
+        // Only the names whose feature is off reach this arm.
+        #[allow(unreachable_patterns)]
         "ndarray" | "wgpu" | "cuda" => {
             bail!("device `{name}` needs xtask built with `--features {name}`")
         }
