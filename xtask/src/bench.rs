@@ -376,6 +376,54 @@ pub fn run_graph_tern(
          windows, training steps only, no validation)",
         p0.train_pedestrians, p0.train_windows
     );
+    print_split_estimates(data_dir, &rows)?;
+    Ok(())
+}
+
+/// Every ETH-UCY split's epoch and schedule at the measured per-pedestrian cost: the original's
+/// 512 epochs and the 32 that early stopping needs on ETH (Graph-TERN's maintainer).
+fn print_split_estimates(data_dir: &Path, rows: &[GraphTernProbe]) -> Result<()> {
+    use sswnp_datasets::eth_ucy::{EthSplit, EthUcyConfig, Part, load_part};
+    println!(
+        "\nEstimated per split at these ms/ped (the training part's pedestrians; splits with larger \
+         windows cost somewhat more per pedestrian):"
+    );
+    println!(
+        "{:<7} {:>11} {:>14} {:>14} {:>18} {:>18}",
+        "split",
+        "train peds",
+        "B epoch (min)",
+        "S epoch (min)",
+        "B + S 32 ep. (h)",
+        "B + S 512 ep. (h)"
+    );
+    let per_ped: Vec<f64> = rows
+        .iter()
+        .map(|p| median(&p.step_ms) / p.pedestrians.max(1) as f64)
+        .collect();
+    for split in EthSplit::ALL {
+        let part = load_part(data_dir, split, Part::Train, &EthUcyConfig::default()).with_context(
+            || {
+                format!(
+                    "{} training windows under {}",
+                    split.name(),
+                    data_dir.display()
+                )
+            },
+        )?;
+        let peds: usize = part.scenes.iter().map(|s| s.agents).sum();
+        let min: Vec<f64> = per_ped.iter().map(|ms| ms * peds as f64 / 6e4).collect();
+        let both: f64 = min.iter().sum();
+        println!(
+            "{:<7} {:>11} {:>14.1} {:>14.1} {:>18.1} {:>18.1}",
+            split.name(),
+            peds,
+            min[0],
+            min.get(1).copied().unwrap_or(f64::NAN),
+            both * 32.0 / 60.0,
+            both * 512.0 / 60.0
+        );
+    }
     Ok(())
 }
 
