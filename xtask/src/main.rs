@@ -302,6 +302,10 @@ struct ReproduceCmd {
     /// Rebuild the tables from the runs that have finished, training nothing.
     #[arg(long)]
     tables_only: bool,
+    /// Train again the runs that stopped on a non-finite value (after a fix), from their last
+    /// complete epoch; by default a diverged run counts as finished.
+    #[arg(long)]
+    retry_diverged: bool,
     /// Keep at most TRAIN,VALID,TEST windows per split, evenly spaced (e.g. 1024,128,256): a
     /// learning run on CPU, not comparable with the paper; its tables are named after it.
     #[arg(long, value_delimiter = ',')]
@@ -569,6 +573,7 @@ fn main() -> Result<()> {
                     "variants",
                 )?,
                 tables_only: r.tables_only,
+                retry_diverged: r.retry_diverged,
                 data_dir: r.common.data_dir,
                 out_dir: r.out_dir,
                 runs_dir: r.runs_dir,

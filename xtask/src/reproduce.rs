@@ -294,6 +294,8 @@ pub struct Args {
     pub profile: Profile,
     /// Rebuild the tables from finished runs only, training nothing.
     pub tables_only: bool,
+    /// Retrain diverged runs (from their last complete epoch) instead of skipping them.
+    pub retry_diverged: bool,
     pub data_dir: PathBuf,
     pub out_dir: PathBuf,
     pub runs_dir: PathBuf,
@@ -383,9 +385,24 @@ fn run_one(a: &Args, exp: &Experiment, dir: &Path, label: &str) -> Result<Outcom
     let same_config = crate::experiment::load(&dir.join("config.ron"))
         .ok()
         .is_some_and(|old| old == resolved);
-    if same_config && read_summary(dir).is_some() {
-        println!("[{label}] finished earlier: skipped ({})", dir.display());
-        return Ok(Outcome::Skipped);
+    match read_summary(dir).filter(|_| same_config) {
+        Some(s) if a.retry_diverged && s.diverged.is_some() => {
+            let d = s.diverged.as_ref().expect("checked");
+            println!(
+                "[{label}] diverged earlier ({} at epoch {}, step {}): training it again",
+                d.what(),
+                d.epoch,
+                d.step
+            );
+            let old = dir.join("summary.json");
+            std::fs::rename(&old, dir.join("summary-diverged.json"))
+                .with_context(|| format!("setting aside {}", old.display()))?;
+        }
+        Some(_) => {
+            println!("[{label}] finished earlier: skipped ({})", dir.display());
+            return Ok(Outcome::Skipped);
+        }
+        None => {}
     }
     let resume = same_config && sswnp::train::last_checkpoint(dir).is_some();
     if resume {
