@@ -1417,6 +1417,56 @@ mod tests {
         assert!(WindowCap::from_flag(&[1024, 0, 5]).is_err());
         assert!(WindowCap::from_flag(&[1024, 5]).is_err());
     }
+
+    /// A run that stopped on a non-finite value counts as finished, unless `--retry-diverged`
+    /// asks for it again: then it is trained (from its last complete epoch) and its old
+    /// summary is kept aside. Real data: the reference GRU's quick eth profile (seconds).
+    #[test]
+    fn a_diverged_run_is_skipped_unless_retried() {
+        let Some(data_dir) = std::env::var_os("SSWNP_DATA_DIR").map(PathBuf::from) else {
+            eprintln!("SSWNP_DATA_DIR not set: skipping (needs the ETH-UCY files)");
+            return;
+        };
+        let tmp = tempfile::tempdir().unwrap();
+        let (device_name, device) = crate::device::resolve(Some("flex")).unwrap();
+        let t = target("eth-gru").unwrap();
+        let args = |retry: bool| Args {
+            target: t,
+            models: vec!["gru".into()],
+            splits: vec!["eth".into()],
+            seeds: vec![0],
+            variants: vec!["B".into()],
+            profile: quick(),
+            tables_only: false,
+            retry_diverged: retry,
+            data_dir: data_dir.clone(),
+            out_dir: tmp.path().join("results"),
+            runs_dir: tmp.path().join("runs"),
+            device: device.clone(),
+            device_name: device_name.clone(),
+        };
+        run(args(false)).unwrap();
+        let dir = run_dir(&args(false), "gru", "eth", "B", 0);
+        let summary = dir.join("summary.json");
+        let mut s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+        assert!(s["fit"].is_object(), "the run trained: {s}");
+        // As a run stopped by the guard writes it.
+        s["fit"] = serde_json::Value::Null;
+        s["test"] = serde_json::Value::Null;
+        s["diverged"] = serde_json::json!({"epoch": 1, "step": 1, "term": "Gradient"});
+        std::fs::write(&summary, s.to_string()).unwrap();
+        run(args(false)).unwrap();
+        assert!(
+            read_summary(&dir).unwrap().diverged.is_some(),
+            "skipped, not retrained"
+        );
+        assert!(!dir.join("summary-diverged.json").exists());
+        run(args(true)).unwrap();
+        let again = read_summary(&dir).unwrap();
+        assert!(again.diverged.is_none() && again.fit.is_some());
+        assert!(dir.join("summary-diverged.json").exists());
+    }
 }
 
 /// AutoBot's marginal metrics beside the scene-level ones of the main table: per agent present
