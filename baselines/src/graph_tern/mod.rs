@@ -36,7 +36,10 @@
 //! 3. **Loss = sum over windows.** [`GraphTernLoss::total`] sums the per-window losses, so a
 //!    batch of 128 windows with SGD at lr 1e-4 is the original's "accumulate (sum) 128
 //!    backward passes, then step". A window whose loss is not finite contributes 0 (the
-//!    original skips its backward); its gradient is masked, not recomputed without it.
+//!    original skips its backward); its gradient is masked, not recomputed without it. A
+//!    batch in which *every* window is skipped has a NaN loss, not 0, so the training guard
+//!    stops (or skips) the step: the original would silently take no step, and a blown-up
+//!    model would train on as zeros (seen on eth from scratch at epoch 3).
 //! 4. **Random numbers** come from Burn's device RNG (or [`draws::HostDraws`]), not from
 //!    PyTorch's generators: the same distributions, different streams. Categorical draws use
 //!    inverse-CDF sampling on the softmax weights.

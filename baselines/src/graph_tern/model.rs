@@ -576,7 +576,14 @@ impl GraphTern {
             .clone()
             .is_nan()
             .bool_or(per_window.clone().is_inf());
-        let total = per_window.clone().mask_fill(bad.clone(), 0.0).sum();
+        // A batch in which every window is skipped has no loss at all: NaN, not 0, so that the
+        // training guard sees it (a model that has blown up would otherwise train on as 0s).
+        let none_left = bad.clone().bool_not().int().sum().equal_elem(0);
+        let total = per_window
+            .clone()
+            .mask_fill(bad.clone(), 0.0)
+            .sum()
+            .mask_fill(none_left, f32::NAN);
         GraphTernLoss {
             total,
             r_loss: r.mask_fill(bad.clone(), 0.0).sum(),

@@ -627,3 +627,33 @@ fn a_wild_but_finite_endpoint_sample_leaves_its_window_scored_and_every_gradient
         v.bad, v.seen
     );
 }
+
+#[test]
+fn a_batch_whose_every_window_is_skipped_has_a_nan_loss_not_zero() {
+    // A blown-up model (eth from scratch, epoch 3: every mixture overflowing) made every window
+    // non-finite; their masked sum was 0, so the run trained on for hours with zero gradients
+    // and the guard never fired.
+    let ad = Device::flex().autodiff();
+    let picked: Vec<Scene> = fixture_windows().into_iter().take(4).collect();
+    let batch = PackedScenes::new(&picked, &ad).unwrap();
+    let model = test_model(&ad);
+    let mut draws = HostDraws::new(9);
+    let fe = model.control_features(&batch.obs, true, &mut draws);
+    let (_, mut gmm) = model.control_points(fe, &batch.obs.layout);
+    gmm.log_sigma = gmm.log_sigma.clone().add_scalar(100.0); // σ = inf everywhere
+    let [p, _, _, _] = gmm.mu.dims();
+    let future = batch.future.clone();
+    let rel = crate::common::displacement::future_rel(
+        future.clone(),
+        batch.obs.last().reshape([p, 1, 2]),
+        1,
+    );
+    let dest = rel.clone().mean_dim(1).reshape([p, 2]);
+    let (endpoints, valid) =
+        model.guided_endpoints(&gmm, &batch.obs, dest, model.samples, &mut draws);
+    let refined = model.refine(&batch.obs, endpoints, true, &mut draws);
+    let l = model.window_losses(&gmm, &refined, valid, future, rel, &batch.obs.layout, true);
+    let pw = floats(l.per_window.clone());
+    assert!(pw.iter().all(|v| !v.is_finite()), "{pw:?}");
+    assert!(l.total.into_scalar::<f32>().is_nan());
+}
