@@ -216,55 +216,24 @@ impl<P: Predictor> Sswnp<P> {
     /// With SC and NP off nothing random is drawn and this is exactly
     /// `P::loss(P::encode(augment(batch)))`.
     pub fn forward_train(&self, batch: SceneBatch) -> SswnpLosses {
-        let batch = self.predictor.augment(batch);
-        let s = self.settings;
-        let p = &self.predictor;
-        if !s.consistency && !s.noise_prediction {
-            let clean = p.loss(&p.encode(&batch.observed), &batch.target);
-            let zero = clean.zeros_like();
-            return SswnpLosses {
-                total: clean.clone(),
-                sup: clean.clone(),
-                clean,
-                ss: zero,
-            };
-        }
-        let noise_mask = p.noise_mask(&batch.observed);
-        let phi = sample_waypoint_noise(&batch.observed, noise_mask.clone(), s.omega);
-        let noisy = batch
-            .observed
-            .with_past(batch.observed.past.clone() + phi.clone());
-        let (f_clean, f_noisy) = p.encode_views(&batch.observed, &noisy);
-        let clean = p.loss(&f_clean, &batch.target);
-        let sup = if s.consistency {
-            clean.clone() + p.loss(&f_noisy, &batch.target)
-        } else {
-            clean.clone()
+        // The parts of `train_by_view`, all kept: one graph for one backward pass.
+        let mut parts = Vec::new();
+        self.train_by_view(batch, |part| {
+            parts.push(part);
+            true
+        });
+        let sum = |terms: Vec<Tensor<1>>| terms.into_iter().reduce(|a, b| a + b);
+        let clean = sum(parts.iter().filter_map(|p| p.clean.clone()).collect())
+            .expect("the clean view is always a part");
+        let noisy = sum(parts.iter().filter_map(|p| p.noisy.clone()).collect());
+        let ss = sum(parts.iter().filter_map(|p| p.ss.clone()).collect())
+            .unwrap_or_else(|| clean.zeros_like());
+        let sup = match noisy {
+            Some(n) => clean.clone() + n,
+            None => clean.clone(),
         };
-        let ss = match (&self.head, s.noise_prediction) {
-            (Some(head), true) => {
-                // Both views through the head in one call, against [0; Φ]. The two halves
-                // have the same waypoint mask, so the mean over the stacked batch is exactly half
-                // the sum of the two MSEs (and the per-scene sum is their sum).
-                // L_ss is averaged over the waypoints that may be noised, not every point.
-                let wm = noise_mask * batch.observed.past_mask.clone();
-                let feats = Tensor::cat(
-                    vec![p.agent_features(&f_clean), p.agent_features(&f_noisy)],
-                    0,
-                );
-                let pred = head.forward(feats);
-                let target = Tensor::cat(vec![phi.zeros_like(), phi], 0);
-                let mask = Tensor::cat(vec![wm.clone(), wm], 0);
-                match p.loss_reduction() {
-                    LossReduction::Mean => masked_mse(pred, target, mask).mul_scalar(2.0),
-                    LossReduction::SumOverScenes => masked_mse_scene_sum(pred, target, mask),
-                }
-            }
-            _ => clean.zeros_like(),
-        };
-        let total = sup.clone() + ss.clone().mul_scalar(s.lambda);
         SswnpLosses {
-            total,
+            total: sup.clone() + ss.clone().mul_scalar(self.settings.lambda),
             sup,
             clean,
             ss,

@@ -471,6 +471,50 @@ fn trains_b_and_b_plus_sswnp_through_the_sswnp_training_loop() {
 }
 
 /// Checks that every parameter's gradient is finite.
+/// The training losses of `batch` under `gmm` (guided endpoints, refinement with DropEdge,
+/// per-window losses with outlier rejection) and the largest |endpoint| drawn.
+fn training_losses(
+    model: &GraphTern,
+    batch: &PackedScenes,
+    gmm: &super::gmm::ControlPointGmm,
+    draws: &mut HostDraws,
+) -> (super::model::GraphTernLoss, f32) {
+    let [p, _, _, _] = gmm.mu.dims();
+    let future = batch.future.clone();
+    let rel = crate::common::displacement::future_rel(
+        future.clone(),
+        batch.obs.last().reshape([p, 1, 2]),
+        1,
+    );
+    let dest = rel.clone().mean_dim(1).reshape([p, 2]);
+    let (endpoints, valid) = model.guided_endpoints(gmm, &batch.obs, dest, model.samples, draws);
+    let largest = floats(non_nan_abs(endpoints.clone()).max())[0];
+    let refined = model.refine(&batch.obs, endpoints, true, draws);
+    let l = model.window_losses(gmm, &refined, valid, future, rel, &batch.obs.layout, true);
+    (l, largest)
+}
+
+fn non_nan_abs(x: Tensor<3>) -> Tensor<3> {
+    let nan = x.clone().is_nan();
+    x.abs().mask_fill(nan, 0.0)
+}
+
+fn assert_every_gradient_finite(model: &GraphTern, total: Tensor<1>) {
+    let grads = GradientsParams::from_grads(total.backward(), model);
+    let mut v = AllFinite {
+        grads: &grads,
+        bad: 0,
+        seen: 0,
+    };
+    model.visit(&mut v);
+    assert!(v.seen > 10, "too few gradients: {}", v.seen);
+    assert_eq!(
+        v.bad, 0,
+        "{} of {} parameter gradients are not finite",
+        v.bad, v.seen
+    );
+}
+
 struct AllFinite<'a> {
     grads: &'a GradientsParams,
     bad: usize,
@@ -537,17 +581,7 @@ fn a_skipped_non_finite_window_leaves_every_gradient_of_a_mixed_batch_finite() {
         lg[(g.offset * k + kk) * m] = 50.0;
     }
     gmm.logits = gmm.logits.clone() + Tensor::<3>::from_data(TensorData::new(lg, [p, k, m]), &ad);
-    let future = batch.future.clone();
-    let rel = crate::common::displacement::future_rel(
-        future.clone(),
-        batch.obs.last().reshape([p, 1, 2]),
-        1,
-    );
-    let dest = rel.clone().mean_dim(1).reshape([p, 2]);
-    let (endpoints, valid) =
-        model.guided_endpoints(&gmm, &batch.obs, dest, model.samples, &mut draws);
-    let refined = model.refine(&batch.obs, endpoints, true, &mut draws);
-    let l = model.window_losses(&gmm, &refined, valid, future, rel, &batch.obs.layout, true);
+    let (l, _) = training_losses(&model, &batch, &gmm, &mut draws);
     let pw = floats(l.per_window.clone());
     let w = g.first;
     assert!(
@@ -559,19 +593,7 @@ fn a_skipped_non_finite_window_leaves_every_gradient_of_a_mixed_batch_finite() {
         "{pw:?}"
     );
     assert!(l.total.clone().into_scalar::<f32>().is_finite());
-    let grads = GradientsParams::from_grads(l.total.backward(), &model);
-    let mut v = AllFinite {
-        grads: &grads,
-        bad: 0,
-        seen: 0,
-    };
-    model.visit(&mut v);
-    assert!(v.seen > 10, "too few gradients: {}", v.seen);
-    assert_eq!(
-        v.bad, 0,
-        "{} of {} parameter gradients are not finite",
-        v.bad, v.seen
-    );
+    assert_every_gradient_finite(&model, l.total);
 }
 
 #[test]
@@ -598,34 +620,11 @@ fn a_wild_but_finite_endpoint_sample_leaves_its_window_scored_and_every_gradient
     }
     gmm.mu = gmm.mu.clone() + Tensor::<4>::from_data(TensorData::new(far, [p, k, m, 2]), &ad);
     gmm.logits = gmm.logits.clone() + Tensor::<3>::from_data(TensorData::new(lg, [p, k, m]), &ad);
-    let future = batch.future.clone();
-    let rel = crate::common::displacement::future_rel(
-        future.clone(),
-        batch.obs.last().reshape([p, 1, 2]),
-        1,
-    );
-    let dest = rel.clone().mean_dim(1).reshape([p, 2]);
-    let (endpoints, valid) =
-        model.guided_endpoints(&gmm, &batch.obs, dest, model.samples, &mut draws);
-    let wild = floats(endpoints.clone().abs().max())[0];
-    assert!(wild > 1e20, "the test needs a wild sample: {wild}");
-    let refined = model.refine(&batch.obs, endpoints, true, &mut draws);
-    let l = model.window_losses(&gmm, &refined, valid, future, rel, &batch.obs.layout, true);
+    let (l, largest) = training_losses(&model, &batch, &gmm, &mut draws);
+    assert!(largest > 1e20, "the test needs a wild sample: {largest}");
     let pw = floats(l.per_window.clone());
     assert!(pw.iter().all(|v| v.is_finite()), "{pw:?}");
-    let grads = GradientsParams::from_grads(l.total.backward(), &model);
-    let mut v = AllFinite {
-        grads: &grads,
-        bad: 0,
-        seen: 0,
-    };
-    model.visit(&mut v);
-    assert!(v.seen > 10, "too few gradients: {}", v.seen);
-    assert_eq!(
-        v.bad, 0,
-        "{} of {} parameter gradients are not finite",
-        v.bad, v.seen
-    );
+    assert_every_gradient_finite(&model, l.total);
 }
 
 #[test]
@@ -641,18 +640,7 @@ fn a_batch_whose_every_window_is_skipped_has_a_nan_loss_not_zero() {
     let fe = model.control_features(&batch.obs, true, &mut draws);
     let (_, mut gmm) = model.control_points(fe, &batch.obs.layout);
     gmm.log_sigma = gmm.log_sigma.clone().add_scalar(100.0); // σ = inf everywhere
-    let [p, _, _, _] = gmm.mu.dims();
-    let future = batch.future.clone();
-    let rel = crate::common::displacement::future_rel(
-        future.clone(),
-        batch.obs.last().reshape([p, 1, 2]),
-        1,
-    );
-    let dest = rel.clone().mean_dim(1).reshape([p, 2]);
-    let (endpoints, valid) =
-        model.guided_endpoints(&gmm, &batch.obs, dest, model.samples, &mut draws);
-    let refined = model.refine(&batch.obs, endpoints, true, &mut draws);
-    let l = model.window_losses(&gmm, &refined, valid, future, rel, &batch.obs.layout, true);
+    let (l, _) = training_losses(&model, &batch, &gmm, &mut draws);
     let pw = floats(l.per_window.clone());
     assert!(pw.iter().all(|v| !v.is_finite()), "{pw:?}");
     assert!(l.total.into_scalar::<f32>().is_nan());
