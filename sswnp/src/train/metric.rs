@@ -53,6 +53,15 @@ impl ScalarMetric {
             state: Default::default(),
         }
     }
+    /// The largest per-parameter gradient norm of each training step, before clipping: the
+    /// number to look at when choosing `grad_clip_norm` or when a run becomes unstable.
+    pub fn grad_norm() -> Self {
+        Self {
+            kind: ScalarKind::GradNorm,
+            name: Arc::new("grad norm max".into()),
+            state: Default::default(),
+        }
+    }
 }
 
 impl Metric for ScalarMetric {

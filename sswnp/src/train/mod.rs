@@ -566,6 +566,7 @@ pub fn fit<P: Predictor>(
         .metric_train_numeric(ScalarMetric::ss())
         .metric_train_numeric(ScalarMetric::clean())
         .metric_train_numeric(ScalarMetric::noisy())
+        .metric_train_numeric(ScalarMetric::grad_norm())
         .with_default_checkpointers()
         .with_application_logger(None)
         .with_interrupter(interrupter)

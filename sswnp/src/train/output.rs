@@ -19,6 +19,9 @@ pub struct SswnpOutput {
     pub ss: Tensor<1>,
     /// Best-of-K errors of this batch, when samples were drawn.
     pub displacement: Option<DisplacementSums>,
+    /// Training: the largest L2 norm of one parameter's gradient, before clipping (what
+    /// `grad_clip_norm` acts on), `[1]`.
+    pub grad_norm: Option<Tensor<1>>,
     /// Scenes in the batch.
     pub scenes: usize,
 }
@@ -31,6 +34,7 @@ impl ItemLazy for SswnpOutput {
             sup: self.sup.without_autodiff(),
             clean: self.clean.without_autodiff(),
             ss: self.ss.without_autodiff(),
+            grad_norm: self.grad_norm.map(|t| t.without_autodiff()),
             ..self
         })
     }
@@ -45,8 +49,9 @@ impl Adaptor<LossInput> for SswnpOutput {
 /// Input of [`super::ScalarMetric`]: one named scalar of a step.
 #[derive(Clone, Debug)]
 pub struct ScalarInput {
-    /// `L_sup`, `L_ss`, and the clean and noisy views' `L_tp` of the step.
-    pub values: [(ScalarKind, Tensor<1>); 4],
+    /// `L_sup`, `L_ss`, the clean and noisy views' `L_tp` of the step and, in training, the
+    /// largest per-parameter gradient norm.
+    pub values: Vec<(ScalarKind, Tensor<1>)>,
 }
 
 /// Which logged scalar a [`super::ScalarMetric`] reads.
@@ -60,18 +65,20 @@ pub enum ScalarKind {
     Clean,
     /// `L_tp` of the noisy view (`L_sup − L_tp(clean)`; zero without SC).
     Noisy,
+    /// The largest per-parameter gradient norm of a training step (before clipping).
+    GradNorm,
 }
 
 impl Adaptor<ScalarInput> for SswnpOutput {
     fn adapt(&self) -> ScalarInput {
-        ScalarInput {
-            values: [
-                (ScalarKind::Sup, self.sup.clone()),
-                (ScalarKind::Ss, self.ss.clone()),
-                (ScalarKind::Clean, self.clean.clone()),
-                (ScalarKind::Noisy, self.sup.clone() - self.clean.clone()),
-            ],
-        }
+        let mut values = vec![
+            (ScalarKind::Sup, self.sup.clone()),
+            (ScalarKind::Ss, self.ss.clone()),
+            (ScalarKind::Clean, self.clean.clone()),
+            (ScalarKind::Noisy, self.sup.clone() - self.clean.clone()),
+        ];
+        values.extend(self.grad_norm.clone().map(|g| (ScalarKind::GradNorm, g)));
+        ScalarInput { values }
     }
 }
 

@@ -45,6 +45,7 @@ impl<P: Predictor> TrainStep for Sswnp<P> {
             true
         });
         let grads = acc.grads();
+        let grad_norm = (!grads.is_empty()).then(|| max_parameter_norm(self, &grads));
         let bad = bad.map(|term| (term, Vec::new())).or_else(|| {
             self.guard
                 .as_ref()
@@ -86,6 +87,7 @@ impl<P: Predictor> TrainStep for Sswnp<P> {
             clean,
             ss,
             displacement: None,
+            grad_norm,
             scenes,
         };
         TrainOutput { grads, item }
@@ -117,6 +119,27 @@ fn first_non_finite_part(part: &LossPart, total: &Tensor<1>) -> Option<NonFinite
     .into_iter()
     .zip(v)
     .find_map(|(term, x)| (!x.is_finite()).then_some(term))
+}
+
+/// The largest L2 norm of one parameter's gradient, `[1]` (lazy: nothing is read here).
+fn max_parameter_norm<M: Module>(module: &M, grads: &GradientsParams) -> Tensor<1> {
+    struct Norms<'a> {
+        grads: &'a GradientsParams,
+        norms: Vec<Tensor<1>>,
+    }
+    impl burn::module::ModuleVisitor for Norms<'_> {
+        fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
+            if let Some(g) = self.grads.get::<D>(param.id) {
+                self.norms.push(g.square().sum().sqrt());
+            }
+        }
+    }
+    let mut v = Norms {
+        grads,
+        norms: Vec::new(),
+    };
+    module.visit(&mut v);
+    Tensor::cat(v.norms, 0).max()
 }
 
 /// Whether every gradient of `module` in `grads` is finite (one read for all of them).
@@ -223,6 +246,7 @@ impl<P: Predictor> InferenceStep for Sswnp<P> {
             clean: loss.clone(),
             ss: loss.zeros_like(),
             displacement,
+            grad_norm: None,
             scenes,
         }
     }
@@ -254,5 +278,21 @@ mod tests {
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         assert!(!grads_finite(&model, &grads));
         assert_eq!(non_finite_parameters(&model, &grads), vec!["b.weight"]);
+    }
+
+    #[test]
+    fn the_logged_gradient_norm_is_the_largest_parameter_norm() {
+        let device = Device::flex().autodiff();
+        let model = Two {
+            a: LinearConfig::new(2, 2).init(&device),
+            b: LinearConfig::new(2, 1).with_bias(false).init(&device),
+        };
+        let x = Tensor::<2>::ones([1, 2], &device);
+        // d/dW of sum(x W) is xᵀ·1: a.weight's gradient is all ones (norm 2), a.bias's too
+        // (√2), b.weight's all threes (√18).
+        let loss = model.a.forward(x.clone()).sum() + model.b.forward(x).sum().mul_scalar(3.0);
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        let got = max_parameter_norm(&model, &grads).into_scalar::<f32>();
+        assert!((got - 18f32.sqrt()).abs() < 1e-5, "{got}");
     }
 }
