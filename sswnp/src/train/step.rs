@@ -264,13 +264,17 @@ mod tests {
         b: Linear,
     }
 
+    fn two(device: &Device) -> Two {
+        Two {
+            a: LinearConfig::new(2, 2).init(device),
+            b: LinearConfig::new(2, 1).with_bias(false).init(device),
+        }
+    }
+
     #[test]
     fn a_non_finite_gradient_is_named_by_its_module_path() {
         let device = Device::flex().autodiff();
-        let model = Two {
-            a: LinearConfig::new(2, 2).init(&device),
-            b: LinearConfig::new(2, 1).with_bias(false).init(&device),
-        };
+        let model = two(&device);
         let x = Tensor::<2>::zeros([1, 2], &device);
         // b's output is exactly 0, so √ has an infinite derivative there; a's loss is finite.
         let loss = model.a.forward(x.clone()).sum() + model.b.forward(x).sqrt().sum();
@@ -283,10 +287,7 @@ mod tests {
     #[test]
     fn the_logged_gradient_norm_is_the_largest_parameter_norm() {
         let device = Device::flex().autodiff();
-        let model = Two {
-            a: LinearConfig::new(2, 2).init(&device),
-            b: LinearConfig::new(2, 1).with_bias(false).init(&device),
-        };
+        let model = two(&device);
         let x = Tensor::<2>::ones([1, 2], &device);
         // d/dW of sum(x W) is xᵀ·1: a.weight's gradient is all ones (norm 2), a.bias's too
         // (√2), b.weight's all threes (√18).
