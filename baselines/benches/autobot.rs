@@ -12,7 +12,8 @@
 //! Before criterion runs, `AUTOBOT_BENCH_STEPS` (default 3) timed steps of each variant are run
 //! after one warm-up step, and the mean ms per step and the ratio B+SSWNP / B are printed.
 //! Set `AUTOBOT_BENCH_CRITERION=0` to skip the criterion part (each criterion sample is a full
-//! step, which takes seconds on a CPU).
+//! step, which takes seconds on a CPU), and `AUTOBOT_BENCH_ONLY=B` (or `B+SSWNP`) to time one
+//! variant.
 //!
 //! `cargo bench --profile dev -p sswnp-baselines --bench autobot`
 
@@ -84,8 +85,12 @@ fn autobot(c: &mut Criterion) {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(3);
+    let only = std::env::var("AUTOBOT_BENCH_ONLY").ok();
     let mut ms = Vec::new();
     for (label, cfg) in variants() {
+        if only.as_deref().is_some_and(|o| o != label) {
+            continue;
+        }
         ad.seed(1);
         let base = AutobotConfig::new().init(&ad).expect("config");
         let mut model = cfg.init(base, 9, &ad).expect("wrapper");
@@ -101,7 +106,9 @@ fn autobot(c: &mut Criterion) {
         );
         ms.push(t);
     }
-    eprintln!("autobot train_step B+SSWNP / B = {:.2}", ms[1] / ms[0]);
+    if let [b, s] = ms[..] {
+        eprintln!("autobot train_step B+SSWNP / B = {:.2}", s / b);
+    }
 
     if std::env::var("AUTOBOT_BENCH_CRITERION").is_ok_and(|v| v == "0") {
         return;

@@ -7,15 +7,13 @@ use burn::module::Param;
 use burn::nn::Linear;
 use burn::nn::activation::ActivationConfig;
 use burn::nn::attention::generate_autoregressive_mask;
-use burn::nn::transformer::{
-    TransformerDecoder, TransformerDecoderConfig, TransformerDecoderInput, TransformerEncoder,
-    TransformerEncoderInput,
-};
+use burn::nn::transformer::{TransformerDecoder, TransformerDecoderConfig, TransformerEncoder};
 use burn::prelude::*;
 use burn::tensor::activation::relu;
 
 use super::encoder::torch_encoder_stack;
 use super::init::{torch_decoder, uniform_param, xavier_linear, xavier_uniform_bound};
+use super::layers::{Memory, decoder_stack, encoder_stack, linear_rows};
 use super::masks::guard_empty_rows;
 use super::output::{OutputHead, OutputHeadConfig};
 
@@ -108,25 +106,23 @@ impl AutobotDecoder {
         let device = context.device();
         let rows = b * c * n;
 
-        // Seeds, broadcast to every scene and agent, with the (single) agent-type embedding.
-        let q = seeds
-            .swap_dims(0, 1)
-            .reshape([1, c, 1, t, d])
-            .expand([b, c, n, t, d]);
+        // Seeds with the (single) agent-type embedding, through the type MLP. The original
+        // runs the MLP on the copy for every scene and agent; its input is the same for all
+        // of them and it has no dropout, so it runs once per (mode, step) here and is then
+        // broadcast.
+        let q = seeds.swap_dims(0, 1);
         let types = self
             .type_embed
             .forward(Tensor::<2>::ones([1, self.agent_types], &device))
-            .reshape([1, 1, 1, 1, d])
-            .expand([b, c, n, t, d]);
-        let x = Tensor::cat(vec![q, types], 4);
-        let mut x = self.type_mlp_2.forward(relu(self.type_mlp_1.forward(x)));
+            .reshape([1, 1, d])
+            .expand([c, t, d]);
+        let x = Tensor::cat(vec![q, types], 2);
+        let x = linear_rows(&self.type_mlp_2, relu(linear_rows(&self.type_mlp_1, x)));
+        let mut x = x.reshape([1, c, 1, t, d]).expand([b, c, n, t, d]);
 
         // Masks: memory rows (b·c + k)·N + n (guarded), social rows (b·c + k)·T + t from the
         // agents' presence at the last observed step.
-        let memory = context
-            .unsqueeze_dim::<5>(1)
-            .expand([b, c, n, t_obs, d])
-            .reshape([rows, t_obs, d]);
+        let memory = Memory::Shared { context, copies: c };
         let memory_mask = guard_empty_rows(
             missing
                 .clone()
@@ -142,17 +138,18 @@ impl AutobotDecoder {
             .reshape([b * c * t, n]);
 
         for (temporal, social) in self.temporal.iter().zip(&self.social) {
-            let seq = temporal.forward(
-                TransformerDecoderInput::new(x.reshape([rows, t, d]), memory.clone())
-                    .target_mask_attn(causal.clone())
-                    .memory_mask_pad(memory_mask.clone()),
+            let seq = decoder_stack(
+                temporal,
+                x.reshape([rows, t, d]),
+                &memory,
+                Some(causal.clone()),
+                Some(memory_mask.clone()),
             );
             let soc = seq
                 .reshape([b, c, n, t, d])
                 .swap_dims(2, 3)
                 .reshape([b * c * t, n, d]);
-            let soc =
-                social.forward(TransformerEncoderInput::new(soc).mask_pad(social_mask.clone()));
+            let soc = encoder_stack(social, soc, Some(social_mask.clone()));
             x = soc.reshape([b, c, t, n, d]).swap_dims(2, 3);
         }
         self.output.forward(x)

@@ -3,12 +3,11 @@
 
 use burn::nn::Linear;
 use burn::nn::activation::ActivationConfig;
-use burn::nn::transformer::{
-    TransformerEncoder, TransformerEncoderConfig, TransformerEncoderInput,
-};
+use burn::nn::transformer::{TransformerEncoder, TransformerEncoderConfig};
 use burn::prelude::*;
 
 use super::init::{torch_encoder, xavier_linear};
+use super::layers::{encoder_stack, linear_rows};
 use super::masks::guard_empty_rows;
 use crate::common::pos_encoding::sinusoidal_encoding;
 
@@ -97,17 +96,15 @@ impl AutobotEncoder {
         // Temporal rows b·N + n (guarded copy); social rows b·T + t (unguarded).
         let time_mask = guard_empty_rows(missing.clone().reshape([b * n, t]));
         let agent_mask = missing.swap_dims(1, 2).reshape([b * t, n]);
-        let mut x = self.embed.forward(positions);
+        let mut x = linear_rows(&self.embed, positions);
         for (temporal, social) in self.temporal.iter().zip(&self.social) {
             let seq = x.reshape([b * n, t, d]) + pe.clone();
-            let seq =
-                temporal.forward(TransformerEncoderInput::new(seq).mask_pad(time_mask.clone()));
+            let seq = encoder_stack(temporal, seq, Some(time_mask.clone()));
             let soc = seq
                 .reshape([b, n, t, d])
                 .swap_dims(1, 2)
                 .reshape([b * t, n, d]);
-            let soc =
-                social.forward(TransformerEncoderInput::new(soc).mask_pad(agent_mask.clone()));
+            let soc = encoder_stack(social, soc, Some(agent_mask.clone()));
             x = soc.reshape([b, t, n, d]).swap_dims(1, 2);
         }
         x

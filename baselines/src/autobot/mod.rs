@@ -75,6 +75,7 @@ mod encoder;
 mod error;
 pub mod eval;
 mod init;
+pub mod layers;
 mod loss;
 mod masks;
 mod mode_head;

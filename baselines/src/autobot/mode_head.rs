@@ -3,10 +3,11 @@
 
 use burn::module::Param;
 use burn::nn::Linear;
-use burn::nn::attention::{MhaInput, MultiHeadAttention, MultiHeadAttentionConfig};
+use burn::nn::attention::{MultiHeadAttention, MultiHeadAttentionConfig};
 use burn::prelude::*;
 
 use super::init::{torch_mha, uniform_param, xavier_linear, xavier_uniform_bound};
+use super::layers::{attention, linear_rows};
 
 /// Configuration of [`ModeHead`].
 #[derive(Config, Debug)]
@@ -63,12 +64,8 @@ impl ModeHead {
         let [c, _] = p.dims();
         let q = p.unsqueeze_dim::<3>(0).expand([b * n, c, d]);
         let kv = context.reshape([b * n, t, d]);
-        let ctx = self
-            .attention
-            .forward(MhaInput::new(q, kv.clone(), kv))
-            .context;
-        self.score
-            .forward(ctx)
+        let ctx = attention(&self.attention, q, kv, None, None);
+        linear_rows(&self.score, ctx)
             .reshape([b, n, c])
             .sum_dim(1)
             .reshape([b, c])

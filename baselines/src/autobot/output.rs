@@ -6,6 +6,7 @@ use burn::prelude::*;
 use burn::tensor::activation::{relu, softplus, tanh};
 
 use super::init::xavier_linear;
+use super::layers::linear_rows;
 
 /// AutoBots' lower bound on the scales (`min_stdev = 0.01`).
 pub const MIN_STDEV: f64 = 0.01;
@@ -47,9 +48,9 @@ impl OutputHead {
     /// - `x`: `[..., d]` (rank `D`)
     /// - returns `[..., 5]`: `μx, μy, σx, σy, ρ`
     pub fn forward<const D: usize>(&self, x: Tensor<D>) -> Tensor<D> {
-        let h = relu(self.hidden_1.forward(x));
-        let h = relu(self.hidden_2.forward(h));
-        let o = self.out.forward(h);
+        let h = relu(linear_rows(&self.hidden_1, x));
+        let h = relu(linear_rows(&self.hidden_2, h));
+        let o = linear_rows(&self.out, h);
         let last = D - 1;
         let mu = o.clone().narrow(last, 0, 2);
         let sigma = softplus(o.clone().narrow(last, 2, 2), 1.0).add_scalar(MIN_STDEV);

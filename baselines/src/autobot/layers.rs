@@ -1,0 +1,421 @@
+//! The forward passes of Burn's post-LN transformer layers, as `TransformerEncoderLayer`,
+//! `TransformerDecoderLayer` and `MultiHeadAttention` compute them (same parameters, same
+//! order of operations), with every linear map applied to a 2-D
+//! `[tokens, d]` view.
+//!
+//! Why: Burn 0.22's `linear` keeps a `[rows, 12, d]` input as a batch of `rows` small matmuls
+//! against the broadcast weight (its tiling policy merges batches only when that squares the
+//! output), and the input gradient then runs as `rows` matmuls against the transposed weight.
+//! AutoBot's decoder has 2,304 such rows of 12 tokens per batch of 64 scenes; on Flex one
+//! `[2304, 12, 128] → 128` linear took 196 ms forward and backward against 49 ms on the
+//! `[27648, 128]` view (`results/benches/autobot-step-2026-12-17.md`). The arithmetic is
+//! the same; only the kernel shapes change.
+//!
+//! The one difference is where dropout masks come from ([`dropout`]): same distribution, not
+//! the same draws as Burn's `Dropout`.
+
+use burn::nn::attention::MultiHeadAttention;
+use burn::nn::transformer::{
+    PositionWiseFeedForward, TransformerDecoder, TransformerDecoderLayer, TransformerEncoder,
+    TransformerEncoderLayer,
+};
+use burn::nn::{Dropout, Linear};
+use burn::prelude::*;
+use burn::tensor::activation::{quiet_softmax, softmax};
+use burn::tensor::{Distribution, TensorData};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+
+/// Inverted dropout with `Dropout::forward`'s semantics: in training on an autodiff device each
+/// element is kept with probability `1 − p` and scaled by `1 / (1 − p)`; otherwise the input is
+/// returned. The mask comes from a ChaCha12 generator seeded by one draw of the device's
+/// stream, so `Device::seed` still fixes every mask.
+///
+/// Why not `Dropout::forward`: Burn samples each mask element through its generic
+/// distribution sampler, which took 12–15 % of an AutoBot training step on Flex; one integer
+/// comparison per element is far cheaper.
+///
+/// # Shapes
+/// - `x`: any; returns the same
+pub fn dropout<const D: usize>(drop: &Dropout, x: Tensor<D>) -> Tensor<D> {
+    let device = x.device();
+    if !drop.training.is_enabled() || !device.is_autodiff() || drop.prob == 0.0 {
+        return x;
+    }
+    let keep = 1.0 - drop.prob;
+    let seed = Tensor::<1>::random([3], Distribution::Default, &device)
+        .into_data()
+        .iter::<f32>()
+        .fold(0u64, |s, v| s.rotate_left(24) ^ u64::from(v.to_bits()));
+    let mut rng = StdRng::seed_from_u64(seed);
+    // P(u32 < threshold) = keep, to 2^-32.
+    let threshold = (keep * 4_294_967_296.0) as u64;
+    let scale = (1.0 / keep) as f32;
+    let shape = x.shape();
+    let mask: Vec<f32> = (0..shape.num_elements())
+        .map(|_| {
+            if u64::from(rng.next_u32()) < threshold {
+                scale
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    x * Tensor::<D>::from_data(TensorData::new(mask, shape), &device)
+}
+
+/// `linear` on the `[tokens, d_in]` view of `x`.
+///
+/// # Shapes
+/// - `x`: `[..., d_in]` (rank `D`); returns `[..., d_out]`
+pub fn linear_rows<const D: usize>(linear: &Linear, x: Tensor<D>) -> Tensor<D> {
+    let dims = x.dims();
+    let d_in = dims[D - 1];
+    let tokens = dims.iter().product::<usize>() / d_in.max(1);
+    let y = linear.forward(x.reshape([tokens, d_in]));
+    let mut out = dims;
+    out[D - 1] = y.dims()[1];
+    y.reshape(out)
+}
+
+/// The feed-forward block (`PositionWiseFeedForward::forward`) on the token view.
+///
+/// # Shapes
+/// - `x`: `[batch, seq, d]`; returns `[batch, seq, d]`
+fn feed_forward(pwff: &PositionWiseFeedForward, x: Tensor<3>) -> Tensor<3> {
+    let [b, s, d] = x.dims();
+    let h = pwff.linear_inner.forward(x.reshape([b * s, d]));
+    let h = dropout(&pwff.dropout, pwff.activation.forward(h));
+    pwff.linear_outer.forward(h).reshape([b, s, d])
+}
+
+/// `MultiHeadAttention::forward(..).context` with the projections on the token view.
+///
+/// # Shapes
+/// - `query`: `[batch, seq_q, d]`
+/// - `memory`: `[batch, seq_k, d]` (keys and values; the query itself for self-attention)
+/// - `mask_pad`: `[batch, seq_k]`, `true` = ignore this key
+/// - `mask_attn`: `[batch, seq_q, seq_k]`, `true` = ignore
+/// - returns `[batch, seq_q, d]`
+pub fn attention(
+    mha: &MultiHeadAttention,
+    query: Tensor<3>,
+    memory: Tensor<3>,
+    mask_pad: Option<Tensor<2, Bool>>,
+    mask_attn: Option<Tensor<3, Bool>>,
+) -> Tensor<3> {
+    let (k, v) = Memory::Rows(memory).keys_values(mha);
+    attend(mha, query, k, v, mask_pad, mask_attn)
+}
+
+/// The keys and values a decoder layer attends to.
+#[derive(Clone, Debug)]
+pub enum Memory {
+    /// One memory sequence per query row: `[batch, seq_k, d]`.
+    Rows(Tensor<3>),
+    /// One sequence per (scene, agent), shared by `copies` consecutive blocks of query rows:
+    /// row `(b·copies + k)·N + n` attends to `context[b, n]` (AutoBot's `c` modes decoding
+    /// from one encoding). The key and value projections run once per sequence instead of
+    /// once per copy; the result is the same as `Rows` of the expanded context.
+    Shared {
+        /// `[scenes, N, seq_k, d]`
+        context: Tensor<4>,
+        /// Query rows per sequence, in blocks of `N` (the modes).
+        copies: usize,
+    },
+}
+
+impl Memory {
+    /// `(keys, values)`, each `[batch, heads, seq_k, d_k]`.
+    fn keys_values(&self, mha: &MultiHeadAttention) -> (Tensor<4>, Tensor<4>) {
+        let (h, d_k) = (mha.n_heads, mha.d_k);
+        match self {
+            Memory::Rows(m) => {
+                let [b, s, _] = m.dims();
+                let heads = |x: Tensor<3>| x.reshape([b, s, h, d_k]).swap_dims(1, 2);
+                (
+                    heads(linear_rows(&mha.key, m.clone())),
+                    heads(linear_rows(&mha.value, m.clone())),
+                )
+            }
+            Memory::Shared { context, copies } => {
+                let [b, n, s, d] = context.dims();
+                let rows = b * copies * n;
+                let heads = |x: Tensor<4>| {
+                    x.unsqueeze_dim::<5>(1)
+                        .expand([b, *copies, n, s, d])
+                        .reshape([rows, s, h, d_k])
+                        .swap_dims(1, 2)
+                };
+                (
+                    heads(linear_rows(&mha.key, context.clone())),
+                    heads(linear_rows(&mha.value, context.clone())),
+                )
+            }
+        }
+    }
+}
+
+/// Scaled dot-product attention over projected heads, then the output projection.
+///
+/// # Shapes
+/// - `query`: `[batch, seq_q, d]`; `k`, `v`: `[batch, heads, seq_k, d_k]`
+/// - returns `[batch, seq_q, d]`
+fn attend(
+    mha: &MultiHeadAttention,
+    query: Tensor<3>,
+    k: Tensor<4>,
+    v: Tensor<4>,
+    mask_pad: Option<Tensor<2, Bool>>,
+    mask_attn: Option<Tensor<3, Bool>>,
+) -> Tensor<3> {
+    let [b, s_q, d] = query.dims();
+    let s_k = k.dims()[2];
+    let (h, d_k) = (mha.n_heads, mha.d_k);
+    let q = linear_rows(&mha.query, query)
+        .reshape([b, s_q, h, d_k])
+        .swap_dims(1, 2);
+
+    let mut scores = q.matmul(k.transpose()).div_scalar((d_k as f32).sqrt());
+    if let Some(mask) = mask_pad {
+        scores = scores.mask_fill(mask.reshape([b, 1, 1, s_k]), mha.min_float);
+    }
+    if let Some(mask) = mask_attn {
+        scores = scores.mask_fill(mask.reshape([b, 1, s_q, s_k]), mha.min_float);
+    }
+    let weights = if mha.quiet_softmax {
+        quiet_softmax(scores, 3)
+    } else {
+        softmax(scores, 3)
+    };
+    let weights = dropout(&mha.dropout, weights);
+    let context = weights.matmul(v).swap_dims(1, 2).reshape([b * s_q, d]);
+    mha.output.forward(context).reshape([b, s_q, d])
+}
+
+fn post_norm_only(norm_first: bool) {
+    assert!(
+        !norm_first,
+        "autobot::layers mirrors post-LN layers only (AutoBots' PyTorch 1.9 default)"
+    );
+}
+
+/// `TransformerEncoderLayer::forward` (post-LN).
+fn encoder_layer(
+    layer: &TransformerEncoderLayer,
+    x: Tensor<3>,
+    mask_pad: Option<Tensor<2, Bool>>,
+) -> Tensor<3> {
+    post_norm_only(layer.norm_first);
+    let a = attention(&layer.mha, x.clone(), x.clone(), mask_pad, None);
+    let x = layer.norm_1.forward(x + dropout(&layer.dropout, a));
+    let f = feed_forward(&layer.pwff, x.clone());
+    layer.norm_2.forward(x + dropout(&layer.dropout, f))
+}
+
+/// `TransformerEncoder::forward` with a padding mask only.
+///
+/// # Shapes
+/// - `x`: `[batch, seq, d]`; `mask_pad`: `[batch, seq]`; returns `[batch, seq, d]`
+pub fn encoder_stack(
+    encoder: &TransformerEncoder,
+    mut x: Tensor<3>,
+    mask_pad: Option<Tensor<2, Bool>>,
+) -> Tensor<3> {
+    for layer in &encoder.layers {
+        x = encoder_layer(layer, x, mask_pad.clone());
+    }
+    x
+}
+
+/// `TransformerDecoderLayer::forward` (post-LN).
+fn decoder_layer(
+    layer: &TransformerDecoderLayer,
+    x: Tensor<3>,
+    memory: &Memory,
+    target_mask_attn: Option<Tensor<3, Bool>>,
+    memory_mask_pad: Option<Tensor<2, Bool>>,
+) -> Tensor<3> {
+    post_norm_only(layer.norm_first);
+    let a = attention(
+        &layer.self_attn,
+        x.clone(),
+        x.clone(),
+        None,
+        target_mask_attn,
+    );
+    let x = layer.norm_1.forward(x + dropout(&layer.dropout, a));
+    let (k, v) = memory.keys_values(&layer.cross_attn);
+    let c = attend(&layer.cross_attn, x.clone(), k, v, memory_mask_pad, None);
+    let x = layer.norm_2.forward(x + dropout(&layer.dropout, c));
+    let f = feed_forward(&layer.pwff, x.clone());
+    layer.norm_3.forward(x + dropout(&layer.dropout, f))
+}
+
+/// `TransformerDecoder::forward` with a target attention mask and a memory padding mask.
+///
+/// # Shapes
+/// - `target`: `[batch, seq, d]`; `memory`: `[batch, seq_m, d]` as rows or shared
+/// - `target_mask_attn`: `[batch, seq, seq]`; `memory_mask_pad`: `[batch, seq_m]`
+/// - returns `[batch, seq, d]`
+pub fn decoder_stack(
+    decoder: &TransformerDecoder,
+    mut target: Tensor<3>,
+    memory: &Memory,
+    target_mask_attn: Option<Tensor<3, Bool>>,
+    memory_mask_pad: Option<Tensor<2, Bool>>,
+) -> Tensor<3> {
+    for layer in &decoder.layers {
+        target = decoder_layer(
+            layer,
+            target,
+            memory,
+            target_mask_attn.clone(),
+            memory_mask_pad.clone(),
+        );
+    }
+    target
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::nn::DropoutConfig;
+    use burn::nn::attention::generate_autoregressive_mask;
+    use burn::nn::transformer::{
+        TransformerDecoderConfig, TransformerDecoderInput, TransformerEncoderInput,
+    };
+    use burn::tensor::Distribution;
+
+    use super::*;
+    use crate::autobot::torch_encoder_stack;
+
+    fn max_abs_diff<const D: usize>(a: Tensor<D>, b: Tensor<D>) -> f32 {
+        (a - b).abs().max().into_scalar::<f32>()
+    }
+
+    /// Keys 3 and 4 of the second row and key 0 of the third masked.
+    fn pad_mask(device: &Device) -> Tensor<2, Bool> {
+        Tensor::<2, Int>::from_ints([[0, 0, 0, 0, 0], [0, 0, 0, 1, 1], [1, 0, 0, 0, 0]], device)
+            .equal_elem(1)
+    }
+
+    // Without autodiff no dropout applies, so the passes must agree to rounding.
+    #[test]
+    fn the_token_view_encoder_computes_burns_encoder() {
+        let device = Device::flex();
+        let enc = torch_encoder_stack(16, 24, 4, 2, 0.1, &device);
+        let x = Tensor::<3>::random([3, 5, 16], Distribution::Default, &device);
+        let burn = enc.forward(TransformerEncoderInput::new(x.clone()).mask_pad(pad_mask(&device)));
+        let ours = encoder_stack(&enc, x, Some(pad_mask(&device)));
+        let d = max_abs_diff(burn, ours);
+        assert!(d < 1e-5, "max |diff| {d}");
+    }
+
+    #[test]
+    fn the_token_view_decoder_computes_burns_decoder() {
+        let device = Device::flex();
+        let dec = TransformerDecoderConfig::new(16, 24, 4, 2)
+            .with_norm_first(false)
+            .init(&device);
+        let target = Tensor::<3>::random([3, 4, 16], Distribution::Default, &device);
+        let memory = Tensor::<3>::random([3, 5, 16], Distribution::Default, &device);
+        let causal = generate_autoregressive_mask(3, 4, &device);
+        let burn = dec.forward(
+            TransformerDecoderInput::new(target.clone(), memory.clone())
+                .target_mask_attn(causal.clone())
+                .memory_mask_pad(pad_mask(&device)),
+        );
+        let ours = decoder_stack(
+            &dec,
+            target,
+            &Memory::Rows(memory),
+            Some(causal),
+            Some(pad_mask(&device)),
+        );
+        let d = max_abs_diff(burn, ours);
+        assert!(d < 1e-5, "max |diff| {d}");
+    }
+
+    #[test]
+    fn a_shared_memory_decodes_as_its_expanded_rows_with_the_same_gradient() {
+        let device = Device::flex().autodiff();
+        let dec = TransformerDecoderConfig::new(16, 24, 4, 1)
+            .with_norm_first(false)
+            .with_dropout(0.0)
+            .init(&device);
+        // 2 scenes, 3 copies (modes), 2 agents: 12 query rows of 4 steps; 5 memory steps.
+        let (b, c, n) = (2, 3, 2);
+        let target = Tensor::<3>::random([b * c * n, 4, 16], Distribution::Default, &device);
+        let context =
+            Tensor::<4>::random([b, n, 5, 16], Distribution::Default, &device).require_grad();
+        let expanded = context
+            .clone()
+            .unsqueeze_dim::<5>(1)
+            .expand([b, c, n, 5, 16])
+            .reshape([b * c * n, 5, 16]);
+        let rows = decoder_stack(&dec, target.clone(), &Memory::Rows(expanded), None, None);
+        let shared = Memory::Shared {
+            context: context.clone(),
+            copies: c,
+        };
+        let ours = decoder_stack(&dec, target, &shared, None, None);
+        let d = max_abs_diff(rows.clone(), ours.clone());
+        assert!(d < 1e-5, "output max |diff| {d}");
+        let g_rows = rows.powi_scalar(2).sum().backward();
+        let g_ours = ours.powi_scalar(2).sum().backward();
+        let dc = max_abs_diff(
+            context.grad(&g_rows).expect("grad"),
+            context.grad(&g_ours).expect("grad"),
+        );
+        let key = &dec.layers[0].cross_attn.key.weight;
+        let dk = max_abs_diff(
+            key.grad(&g_rows).expect("grad"),
+            key.grad(&g_ours).expect("grad"),
+        );
+        assert!(
+            dc < 1e-4 && dk < 1e-4,
+            "context grad {dc}, key weight grad {dk}"
+        );
+    }
+
+    #[test]
+    fn dropout_keeps_one_minus_p_scaled_and_is_off_outside_autodiff_training() {
+        let drop = DropoutConfig::new(0.3).init();
+        let ad = Device::flex().autodiff();
+        let x = Tensor::<2>::ones([400, 500], &ad);
+        let y: Vec<f32> = dropout(&drop, x.clone())
+            .into_data()
+            .iter::<f32>()
+            .collect();
+        let kept = y.iter().filter(|&&v| v != 0.0).count() as f64 / y.len() as f64;
+        // 200,000 Bernoulli(0.7) draws: the standard error of the fraction is 0.001.
+        assert!((kept - 0.7).abs() < 0.005, "kept fraction {kept}");
+        assert!(
+            y.iter().all(|&v| v == 0.0 || (v - 1.0 / 0.7).abs() < 1e-6),
+            "kept values are scaled by 1 / (1 - p)"
+        );
+        let valid = drop.clone().valid();
+        assert_eq!(max_abs_diff(dropout(&valid, x.clone()), x.clone()), 0.0);
+        let plain = Tensor::<2>::ones([4, 5], &Device::flex());
+        assert_eq!(max_abs_diff(dropout(&drop, plain.clone()), plain), 0.0);
+    }
+
+    #[test]
+    fn the_token_view_linear_has_burns_gradients() {
+        let device = Device::flex().autodiff();
+        device.seed(3);
+        let lin = burn::nn::LinearConfig::new(6, 5).init(&device);
+        let x = Tensor::<3>::random([4, 3, 6], Distribution::Default, &device).require_grad();
+        let g_burn = lin.forward(x.clone()).powi_scalar(2).sum().backward();
+        let g_ours = linear_rows(&lin, x.clone()).powi_scalar(2).sum().backward();
+        let dw = max_abs_diff(
+            lin.weight.grad(&g_burn).expect("grad"),
+            lin.weight.grad(&g_ours).expect("grad"),
+        );
+        let dx = max_abs_diff(
+            x.grad(&g_burn).expect("grad"),
+            x.grad(&g_ours).expect("grad"),
+        );
+        assert!(dw < 1e-5 && dx < 1e-5, "dW {dw}, dx {dx}");
+    }
+}
