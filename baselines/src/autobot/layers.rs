@@ -24,7 +24,7 @@ use burn::prelude::*;
 use burn::tensor::activation::{quiet_softmax, softmax};
 use burn::tensor::{Distribution, TensorData};
 use rand::rngs::StdRng;
-use rand::{Rng, SeedableRng};
+use rand::{RngExt, SeedableRng};
 
 /// Inverted dropout with `Dropout::forward`'s semantics: in training on an autodiff device each
 /// element is kept with probability `1 − p` and scaled by `1 / (1 − p)`; otherwise the input is
@@ -52,14 +52,12 @@ pub fn dropout<const D: usize>(drop: &Dropout, x: Tensor<D>) -> Tensor<D> {
     let threshold = (keep * 4_294_967_296.0) as u64;
     let scale = (1.0 / keep) as f32;
     let shape = x.shape();
-    let mask: Vec<f32> = (0..shape.num_elements())
-        .map(|_| {
-            if u64::from(rng.next_u32()) < threshold {
-                scale
-            } else {
-                0.0
-            }
-        })
+    // Bulk generation, then a branch-free map: far cheaper than one `next_u32` per element.
+    let mut bits = vec![0u32; shape.num_elements()];
+    rng.fill(&mut bits[..]);
+    let mask: Vec<f32> = bits
+        .iter()
+        .map(|&u| f32::from(u8::from(u64::from(u) < threshold)) * scale)
         .collect();
     x * Tensor::<D>::from_data(TensorData::new(mask, shape), &device)
 }
