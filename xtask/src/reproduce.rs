@@ -971,36 +971,66 @@ fn profile_flags(p: &Profile) -> String {
     s
 }
 
-/// The validation loss of both variants, every seed, on one split.
+/// Every validation curve of both variants, every seed, on one split: the loss in
+/// `{model}-{profile}-{split}-valid.png`, each other metric the model logs (e.g. minADE@6) in
+/// `{model}-{profile}-{split}-valid-{metric}.png`.
 fn plot_valid_curves(a: &Args, model: &str, split: &str, out: &Path) -> Result<()> {
-    let mut series = Vec::new();
+    let dir = split_dir(a, model, split);
+    let mut runs = Vec::new();
     for (i, variant) in [B.name, SSWNP.name].iter().enumerate() {
-        let dir = split_dir(a, model, split);
         for f in finished(a, model, split, variant) {
             let run = dir.join(format!("{variant}-seed{}", f.seed));
-            let curves = sswnp::train::read_curves(&run);
-            if let Some(c) = curves
-                .iter()
-                .find(|c| c.split == "valid" && c.metric == "Loss")
-            {
-                series.push(crate::plot::Series {
-                    label: format!("{variant} seed {}", f.seed),
-                    color: i,
-                    points: c.points.iter().map(|p| (p.epoch as f64, p.value)).collect(),
-                });
-            }
+            let curves: Vec<_> = sswnp::train::read_curves(&run)
+                .into_iter()
+                .filter(|c| c.split == "valid")
+                .collect();
+            runs.push((i, format!("{variant} seed {}", f.seed), curves));
         }
     }
-    if series.is_empty() {
-        return Ok(());
+    let mut metrics: Vec<String> = runs
+        .iter()
+        .flat_map(|(_, _, curves)| curves.iter().map(|c| c.metric.clone()))
+        .collect();
+    metrics.sort();
+    metrics.dedup();
+    for metric in metrics {
+        let series: Vec<_> = runs
+            .iter()
+            .filter_map(|(i, label, curves)| {
+                let c = curves.iter().find(|c| c.metric == metric)?;
+                Some(crate::plot::Series {
+                    label: label.clone(),
+                    color: *i,
+                    points: c.points.iter().map(|p| (p.epoch as f64, p.value)).collect(),
+                })
+            })
+            .collect();
+        let (file, title, y) = if metric == "Loss" {
+            (
+                format!("{model}-{}-{split}-valid.png", a.profile.tag()),
+                "validation loss".to_string(),
+                "validation L_tp".to_string(),
+            )
+        } else {
+            let safe: String = metric
+                .chars()
+                .filter(|c| c.is_ascii_alphanumeric())
+                .collect();
+            (
+                format!("{model}-{}-{split}-valid-{safe}.png", a.profile.tag()),
+                format!("validation {metric}"),
+                format!("validation {metric}"),
+            )
+        };
+        crate::plot::lines(
+            &out.join(file),
+            &format!("{model} on {split}: {title} (B blue, B+SSWNP red)"),
+            "epoch",
+            &y,
+            &series,
+        )?;
     }
-    crate::plot::lines(
-        &out.join(format!("{model}-{}-{split}-valid.png", a.profile.tag())),
-        &format!("{model} on {split}: validation loss (B blue, B+SSWNP red)"),
-        "epoch",
-        "validation L_tp",
-        &series,
-    )
+    Ok(())
 }
 
 /// The noisy test environment for the first seed's B and B+SSWNP of a split: minADE/minFDE at
@@ -1421,6 +1451,19 @@ mod tests {
     /// A run that stopped on a non-finite value counts as finished, unless `--retry-diverged`
     /// asks for it again: then it is trained (from its last complete epoch) and its old
     /// summary is kept aside. Real data: the reference GRU's quick eth profile (seconds).
+    fn walk_files(dir: &Path) -> Vec<PathBuf> {
+        let mut out = Vec::new();
+        for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                out.extend(walk_files(&p));
+            } else {
+                out.push(p);
+            }
+        }
+        out
+    }
+
     #[test]
     fn a_diverged_run_is_skipped_unless_retried() {
         let Some(data_dir) = std::env::var_os("SSWNP_DATA_DIR").map(PathBuf::from) else {
@@ -1446,6 +1489,20 @@ mod tests {
             device_name: device_name.clone(),
         };
         run(args(false)).unwrap();
+        // The tables come with one validation plot per logged metric.
+        let pngs: Vec<String> = walk_files(&tmp.path().join("results"))
+            .into_iter()
+            .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+            .filter(|n| n.ends_with(".png"))
+            .collect();
+        assert!(
+            pngs.iter().any(|n| n.ends_with("-eth-valid.png")),
+            "{pngs:?}"
+        );
+        assert!(
+            pngs.iter().any(|n| n.contains("-eth-valid-minADE")),
+            "{pngs:?}"
+        );
         let dir = run_dir(&args(false), "gru", "eth", "B", 0);
         let summary = dir.join("summary.json");
         let mut s: serde_json::Value =
