@@ -3,28 +3,25 @@
 //! order of operations), with every linear map applied to a 2-D
 //! `[tokens, d]` view.
 //!
-//! Why: Burn 0.22's `linear` keeps a `[rows, 12, d]` input as a batch of `rows` small matmuls
-//! against the broadcast weight (its tiling policy merges batches only when that squares the
-//! output), and the input gradient then runs as `rows` matmuls against the transposed weight.
-//! AutoBot's decoder has 2,304 such rows of 12 tokens per batch of 64 scenes; on Flex one
-//! `[2304, 12, 128] → 128` linear took 196 ms forward and backward against 49 ms on the
-//! `[27648, 128]` view (`results/benches/autobot-step-2026-12-17.md`). The arithmetic is
-//! the same; only the kernel shapes change.
+//! Why: see [`linear_rows`]; AutoBot's decoder has 2,304 rows of 12 tokens per batch of 64
+//! scenes (`results/benches/autobot-step-2026-12-17.md`).
 //!
 //! The one difference is where dropout masks come from ([`dropout`]): same distribution, not
 //! the same draws as Burn's `Dropout`.
 
+use burn::nn::Dropout;
 use burn::nn::attention::MultiHeadAttention;
 use burn::nn::transformer::{
     PositionWiseFeedForward, TransformerDecoder, TransformerDecoderLayer, TransformerEncoder,
     TransformerEncoderLayer,
 };
-use burn::nn::{Dropout, Linear};
 use burn::prelude::*;
 use burn::tensor::activation::{quiet_softmax, softmax};
 use burn::tensor::{Distribution, TensorData};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
+
+pub use crate::common::linear::linear_rows;
 
 /// Inverted dropout with `Dropout::forward`'s semantics: in training on an autodiff device each
 /// element is kept with probability `1 − p` and scaled by `1 / (1 − p)`; otherwise the input is
@@ -60,20 +57,6 @@ pub fn dropout<const D: usize>(drop: &Dropout, x: Tensor<D>) -> Tensor<D> {
         .map(|&u| f32::from(u8::from(u64::from(u) < threshold)) * scale)
         .collect();
     x * Tensor::<D>::from_data(TensorData::new(mask, shape), &device)
-}
-
-/// `linear` on the `[tokens, d_in]` view of `x`.
-///
-/// # Shapes
-/// - `x`: `[..., d_in]` (rank `D`); returns `[..., d_out]`
-pub fn linear_rows<const D: usize>(linear: &Linear, x: Tensor<D>) -> Tensor<D> {
-    let dims = x.dims();
-    let d_in = dims[D - 1];
-    let tokens = dims.iter().product::<usize>() / d_in.max(1);
-    let y = linear.forward(x.reshape([tokens, d_in]));
-    let mut out = dims;
-    out[D - 1] = y.dims()[1];
-    y.reshape(out)
 }
 
 /// The feed-forward block (`PositionWiseFeedForward::forward`) on the token view.
@@ -396,24 +379,5 @@ mod tests {
         assert_eq!(max_abs_diff(dropout(&valid, x.clone()), x.clone()), 0.0);
         let plain = Tensor::<2>::ones([4, 5], &Device::flex());
         assert_eq!(max_abs_diff(dropout(&drop, plain.clone()), plain), 0.0);
-    }
-
-    #[test]
-    fn the_token_view_linear_has_burns_gradients() {
-        let device = Device::flex().autodiff();
-        device.seed(3);
-        let lin = burn::nn::LinearConfig::new(6, 5).init(&device);
-        let x = Tensor::<3>::random([4, 3, 6], Distribution::Default, &device).require_grad();
-        let g_burn = lin.forward(x.clone()).powi_scalar(2).sum().backward();
-        let g_ours = linear_rows(&lin, x.clone()).powi_scalar(2).sum().backward();
-        let dw = max_abs_diff(
-            lin.weight.grad(&g_burn).expect("grad"),
-            lin.weight.grad(&g_ours).expect("grad"),
-        );
-        let dx = max_abs_diff(
-            x.grad(&g_burn).expect("grad"),
-            x.grad(&g_ours).expect("grad"),
-        );
-        assert!(dw < 1e-5 && dx < 1e-5, "dW {dw}, dx {dx}");
     }
 }

@@ -9,11 +9,14 @@
 //! - [`draws::Draws`]: the source of a model's random tensors, [`draws::DeviceDraws`] on the
 //!   device RNG (Graph-TERN and GroupNet add their own test streams).
 //! - [`pos_encoding`]: the sinusoidal positional table of AutoBot and GroupNet.
+//! - [`linear::linear_rows`]: a `Linear` on the 2-D token view of a higher-rank input (much
+//!   faster backward in Burn 0.22; AutoBot, GroupNet).
 //!
 //! Keep additions small and documented; a helper that only one port uses belongs in that port.
 
 pub mod displacement;
 pub mod draws;
 pub mod graph;
+pub mod linear;
 pub mod pos_encoding;
 pub mod safetensors;

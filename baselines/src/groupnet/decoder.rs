@@ -8,6 +8,7 @@ use burn::prelude::*;
 use burn::tensor::activation::{relu, sigmoid, tanh};
 
 use super::mlp::{Mlp, MlpConfig, linear_zero_bias};
+use crate::common::linear::linear_rows;
 
 /// Conv1d output channels (`channel_out = 32`).
 pub const CONV_CHANNELS: usize = 32;
@@ -62,7 +63,7 @@ impl StackedGru {
         let [r, t, _] = x.dims();
         let h3 = self.hh.weight.dims()[1];
         let hd = h3 / 3;
-        let gi = self.ih.forward(x); // [R, T, 3H], all steps at once
+        let gi = linear_rows(&self.ih, x); // [R, T, 3H], all steps at once
         let mut h = Tensor::<2>::zeros([r, hd], &gi.device());
         for step in 0..t {
             let gi_t = gi
@@ -175,7 +176,7 @@ impl DecomposeBlock {
             .map(|k| padded.clone().slice([0..r, k..k + t, 0..2]))
             .collect();
         let windows = Tensor::stack::<4>(taps, 3).reshape([r, t, 2 * CONV_KERNEL]); // c·3 + k
-        let embed = relu(self.conv_past.forward(windows)); // [R, T, 32]
+        let embed = relu(linear_rows(&self.conv_past, windows)); // [R, T, 32]
         let state = self.encoder_past.last_state(embed); // [R, 96]
         let hx = first_layer(
             &self.decoder_x,

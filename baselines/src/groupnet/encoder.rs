@@ -10,6 +10,7 @@ use burn::prelude::*;
 
 use super::draws::Draws;
 use super::interaction::{Interaction, InteractionConfig, InteractionKind};
+use crate::common::linear::linear_rows;
 
 /// Configuration of [`TrajectoryEncoder`].
 #[derive(Config, Debug)]
@@ -110,19 +111,19 @@ impl TrajectoryEncoder {
         let [b, n, t, _] = inputs.dims();
         let h = self.hidden;
         let device = inputs.device();
-        let x = self.input_fc.forward(inputs); // [B, N, T, H]
+        let x = linear_rows(&self.input_fc, inputs); // [B, N, T, H]
         let pe = Tensor::<2>::from_data(TensorData::new(sinusoidal_table(t, h), [t, h]), &device)
             .reshape([1, 1, t, h])
             .repeat_dim(0, b)
             .repeat_dim(1, n);
         let x = self
             .pos_dropout
-            .forward(self.pos_fc.forward(Tensor::cat(vec![x, pe], 3)));
-        let x = self.input_fc2.forward(x.reshape([b, n, t * h]));
+            .forward(linear_rows(&self.pos_fc, Tensor::cat(vec![x, pe], 3)));
+        let x = linear_rows(&self.input_fc2, x.reshape([b, n, t * h]));
         let cat = Tensor::<2>::from_data(TensorData::new(category_onehot(n), [n, 3]), &device)
             .unsqueeze_dim::<3>(0)
             .repeat_dim(0, b);
-        self.input_fc3.forward(Tensor::cat(vec![x, cat], 2))
+        linear_rows(&self.input_fc3, Tensor::cat(vec![x, cat], 2))
     }
 
     /// The full feature `concat(f0, f_pair, f_hyper…)`.

@@ -5,6 +5,8 @@ use burn::nn::{Initializer, Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::activation::relu;
 
+use crate::common::linear::linear_rows;
+
 /// Configuration of [`Mlp`].
 #[derive(Config, Debug)]
 pub struct MlpConfig {
@@ -48,7 +50,7 @@ impl Mlp {
         let last = self.layers.len() - 1;
         let mut x = x;
         for (i, l) in self.layers.iter().enumerate() {
-            x = l.forward(x);
+            x = linear_rows(l, x);
             if i != last {
                 x = relu(x);
             }
@@ -65,7 +67,7 @@ impl Mlp {
     pub fn forward_after_first<const D: usize>(&self, h1: Tensor<D>) -> Tensor<D> {
         let mut x = h1;
         for l in &self.layers[1..] {
-            x = l.forward(relu(x));
+            x = linear_rows(l, relu(x));
         }
         x
     }

@@ -13,6 +13,7 @@ use super::draws::Draws;
 use super::encoder::{TrajectoryEncoder, TrajectoryEncoderConfig, with_velocity};
 use super::mlp::linear_zero_bias;
 use super::posterior::{DiagGaussian, Posterior, PosteriorConfig, small_normal};
+use crate::common::linear::linear_rows;
 
 /// Agents per scene: ten players and the ball. The original hard-codes 11 (the category
 /// one-hot and `agent_num = 11` in the future encoder).
@@ -244,7 +245,7 @@ impl GroupNet {
     fn prior(&self, past_feature: Tensor<2>) -> DiagGaussian {
         let rows = past_feature.dims()[0];
         if self.settings.learn_prior {
-            DiagGaussian::from_params(self.pz_layer.forward(past_feature))
+            DiagGaussian::from_params(linear_rows(&self.pz_layer, past_feature))
         } else {
             DiagGaussian::standard(rows, self.settings.zdim, &past_feature.device())
         }

@@ -11,6 +11,7 @@ use burn::tensor::activation::relu;
 use super::draws::Draws;
 use super::encoder::{TrajectoryEncoder, TrajectoryEncoderConfig};
 use super::mlp::linear_zero_bias;
+use crate::common::linear::linear_rows;
 
 /// `initialize_weights`: `N(0, 0.01²)` weights, zero bias.
 pub fn small_normal() -> Initializer {
@@ -85,7 +86,7 @@ impl Posterior {
         let f = self.encoder.forward(future_inputs, draws);
         let d = f.dims()[2];
         let h = Tensor::cat(vec![past_feature, f.reshape([b * n, d])], 1);
-        self.qz_layer.forward(relu(self.out_mlp.forward(h)))
+        linear_rows(&self.qz_layer, relu(linear_rows(&self.out_mlp, h)))
     }
 }
 
