@@ -16,7 +16,8 @@
 #             shared/datasets; scripts/gpu-pack.sh packs binary and data for a device)
 #   OUT_DIR   where the logs, tables and run folders go (default: gpu-bench-out)
 # Environment: SKIP_CPU=1 skips the CPU bench; EPOCHS (default 2); PART_LIMIT_S (default 240),
-# the wall-time limit of each part; PARTS (default "gt-bench nba trajnet eth").
+# the wall-time limit of each part; PARTS (default "gt-bench nba trajnet eth"); GT_PASSES (default
+# "1,8"), the Graph-TERN bench's backward passes per step.
 set -euo pipefail
 if [ $# -lt 2 ]; then
     sed -n '2,20p' "$0"
@@ -28,6 +29,8 @@ out=${3:-gpu-bench-out}
 epochs=${EPOCHS:-2}
 limit=${PART_LIMIT_S:-240}
 parts=${PARTS:-gt-bench nba trajnet eth}
+# One 128-window pass and training's 8 passes of 16: a GPU may prefer the larger kernels.
+gt_passes=${GT_PASSES:-1,8}
 mkdir -p "$out"
 out=$(realpath "$out")
 log() { echo "== $(date -u +%FT%TZ) $*" | tee -a "$out/summary.txt"; }
@@ -56,10 +59,10 @@ for p in $parts; do
     case $p in
     gt-bench)
         part bench-wgpu /usr/bin/time -v "$xtask" bench --only graph-tern --device wgpu \
-            --graph-tern-steps 1 --data-dir "$data"
+            --graph-tern-steps 1 --graph-tern-passes "$gt_passes" --data-dir "$data"
         if [ "${SKIP_CPU:-0}" != 1 ]; then
             part bench-flex "$xtask" bench --only graph-tern --device flex \
-                --graph-tern-steps 1 --data-dir "$data"
+                --graph-tern-steps 1 --graph-tern-passes "$gt_passes" --data-dir "$data"
         fi
         ;;
     nba)

@@ -170,6 +170,9 @@ pub struct GraphTernProbe {
     pub variant: String,
     /// Windows per step (one original accumulation group).
     pub windows: usize,
+    /// Backward passes per step (the windows in that many consecutive groups, gradients summed).
+    #[serde(default = "one")]
+    pub passes: usize,
     /// Pedestrians in those windows.
     pub pedestrians: usize,
     /// Largest window.
@@ -190,17 +193,25 @@ pub struct GraphTernProbe {
     pub rss_peak_mib: f64,
 }
 
+fn one() -> usize {
+    1
+}
+
 /// The hidden `bench-graph-tern` probe: Graph-TERN's training step (augment, forward, backward,
-/// SGD step) on `windows` windows drawn evenly over the eth split's training part, as one packed
-/// batch, in a fresh process so that VmHWM is this configuration's peak.
+/// SGD step) on `windows` windows drawn evenly over the eth split's training part, as `passes`
+/// packed batches of consecutive windows whose gradients are summed before the one SGD step
+/// (what `grad_accumulation` does in training), in a fresh process so that VmHWM is this
+/// configuration's peak.
 pub fn graph_tern_probe(
     data_dir: &Path,
     variant: &str,
     windows: usize,
     warmup: usize,
     steps: usize,
+    passes: usize,
     device: Option<&str>,
 ) -> Result<()> {
+    use burn::optim::GradientsAccumulator;
     use burn::optim::SgdConfig;
     use sswnp_baselines::graph_tern::GraphTernConfig;
     use sswnp_datasets::eth_ucy::{EthSplit, EthUcyConfig, Part, load_part};
@@ -219,7 +230,17 @@ pub fn graph_tern_probe(
     let (_, device) = crate::device::resolve(device)?;
     let ad = device.autodiff();
     ad.seed(0);
-    let batch = SceneBatcher::default().batch_scenes(&picked, &ad);
+    if passes == 0 || passes > picked.len() {
+        bail!(
+            "--passes {passes}: expected 1 to {} (the windows)",
+            picked.len()
+        );
+    }
+    let per_pass = picked.len().div_ceil(passes);
+    let batches: Vec<_> = picked
+        .chunks(per_pass)
+        .map(|c| SceneBatcher::default().batch_scenes(c, &ad))
+        .collect();
     // The paper's ETH ω/λ.
     let cfg = match variant {
         "B" => SswnpConfig::baseline(),
@@ -234,11 +255,15 @@ pub fn graph_tern_probe(
     for i in 0..warmup + steps {
         let start = std::time::Instant::now();
         let cpu0 = cpu_ms();
-        // The training loop's own step (one backward pass per view where the model allows).
-        let out = TrainStep::step(&model, batch.clone());
-        model = opt.step(1e-4, model.clone(), out.grads);
-        // Reading a value forces the lazy backend to finish the step.
-        let _ = out.item.clean.into_scalar::<f32>();
+        // The training loop's own step (one backward pass per view where the model allows),
+        // once per group; the loss value read forces the lazy backend to finish each pass.
+        let mut acc = GradientsAccumulator::new();
+        for batch in &batches {
+            let out = TrainStep::step(&model, batch.clone());
+            let _ = out.item.clean.into_scalar::<f32>();
+            acc.accumulate(&model, out.grads);
+        }
+        model = opt.step(1e-4, model.clone(), acc.grads());
         if i >= warmup {
             step_ms.push(start.elapsed().as_secs_f64() * 1e3);
             step_cpu_ms.push(cpu_ms() - cpu0);
@@ -247,6 +272,7 @@ pub fn graph_tern_probe(
     let probe = GraphTernProbe {
         variant: variant.into(),
         windows: picked.len(),
+        passes: batches.len(),
         pedestrians: picked.iter().map(|s| s.agents).sum(),
         max_per_window: picked.iter().map(|s| s.agents).max().unwrap_or(0),
         train_windows: all.len(),
@@ -293,16 +319,21 @@ pub fn run_graph_tern(
     windows: usize,
     warmup: usize,
     steps: usize,
+    passes: &[usize],
     device: Option<&str>,
 ) -> Result<()> {
+    if passes.is_empty() {
+        bail!("--graph-tern-passes: give at least one pass count");
+    }
     let exe = std::env::current_exe()?;
     let (device_name, _) = crate::device::resolve(device)?;
     let mut rows = Vec::new();
-    for variant in ["B", "B+SSWNP"] {
+    for (&n, variant) in passes.iter().flat_map(|n| ["B", "B+SSWNP"].map(|v| (n, v))) {
         let out = Command::new(&exe)
             .args(["bench-graph-tern", "--variant", variant])
             .args(["--device", &device_name])
             .args(["--windows", &windows.to_string()])
+            .args(["--passes", &n.to_string()])
             .args([
                 "--warmup",
                 &warmup.to_string(),
@@ -326,7 +357,8 @@ pub fn run_graph_tern(
     let p0 = &rows[0];
     println!(
         "\n== Graph-TERN train step (augment, forward, backward, SGD), eth training part: {} windows \
-         drawn evenly of {}, {} pedestrians (max {} per window), one packed batch; median of {} \
+         drawn evenly of {}, {} pedestrians (max {} per window), packed in `passes` batches of \
+         consecutive windows, gradients summed, one SGD step; median of {} \
          step(s) after {} warm-up; device {}, {} CPU thread(s) available; figures under the \
          machine's load ==",
         p0.windows,
@@ -339,8 +371,9 @@ pub fn run_graph_tern(
         std::thread::available_parallelism().map_or(1, |n| n.get()),
     );
     println!(
-        "{:<9} {:>9} {:>12} {:>8} {:>10} {:>9} {:>7} {:>15} {:>14}",
+        "{:<9} {:>6} {:>9} {:>12} {:>8} {:>10} {:>9} {:>7} {:>15} {:>14}",
         "variant",
+        "passes",
         "step (s)",
         "CPU s/step",
         "ms/ped",
@@ -350,16 +383,20 @@ pub fn run_graph_tern(
         "eth epoch (min)",
         "512 epochs (h)"
     );
-    let b_ms = median(&p0.step_ms);
     for p in &rows {
+        let b_ms = rows
+            .iter()
+            .find(|b| b.variant == "B" && b.passes == p.passes)
+            .map_or(f64::NAN, |b| median(&b.step_ms));
         let ms = median(&p.step_ms);
         let per_ped = ms / p.pedestrians.max(1) as f64;
         // One epoch: every training pedestrian once at this per-pedestrian cost (validation not
         // included).
         let epoch_s = per_ped * p.train_pedestrians as f64 / 1e3;
         println!(
-            "{:<9} {:>9.2} {:>12.2} {:>8.2} {:>10.2} {:>9.0} {:>6.2}x {:>15.1} {:>14.1}",
+            "{:<9} {:>6} {:>9.2} {:>12.2} {:>8.2} {:>10.2} {:>9.0} {:>6.2}x {:>15.1} {:>14.1}",
             p.variant,
+            p.passes,
             ms / 1e3,
             median(&p.step_cpu_ms) / 1e3,
             per_ped,
@@ -373,10 +410,11 @@ pub fn run_graph_tern(
     println!(
         "(ms/ped, windows/s and the estimates use the wall time; CPU s/step is user + system time \
          of all threads. Epoch estimate: ms/ped × the training part's {} pedestrians in {} \
-         windows, training steps only, no validation)",
+         windows, training steps only, no validation; vs B: against B with as many passes)",
         p0.train_pedestrians, p0.train_windows
     );
-    print_split_estimates(data_dir, &rows)?;
+    println!("(split estimates: {} pass(es) per step)", passes[0]);
+    print_split_estimates(data_dir, &rows[..2])?;
     Ok(())
 }
 

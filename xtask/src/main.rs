@@ -112,6 +112,12 @@ enum Command {
         /// Graph-TERN: timed steps (the median is reported).
         #[arg(long, default_value_t = 2)]
         graph_tern_steps: usize,
+        /// Graph-TERN: backward passes per step, comma-separated, one table row each: the
+        /// windows split into that many consecutive groups whose gradients are summed (as
+        /// `grad_accumulation`), so a pass holds fewer windows' graphs. 8 is what training
+        /// does (128 windows in passes of 16); the split estimates use the first value.
+        #[arg(long, value_delimiter = ',', default_value = "8")]
+        graph_tern_passes: Vec<usize>,
         /// Data directory (Graph-TERN bench).
         #[arg(long, env = "SSWNP_DATA_DIR", default_value = "data")]
         data_dir: PathBuf,
@@ -130,6 +136,8 @@ enum Command {
         warmup: usize,
         #[arg(long, default_value_t = 2)]
         steps: usize,
+        #[arg(long, default_value_t = 1)]
+        passes: usize,
         #[arg(long, env = "SSWNP_DATA_DIR", default_value = "data")]
         data_dir: PathBuf,
         #[arg(long)]
@@ -299,6 +307,11 @@ struct ReproduceCmd {
     /// Clip the gradient norm, for B and B+SSWNP alike (a change of the original's recipe).
     #[arg(long)]
     grad_clip_norm: Option<f32>,
+    /// Backward passes per optimiser step: its scenes in that many batches, gradients summed
+    /// (the same step, less memory; models whose loss sums over scenes: graph-tern, whose own
+    /// is 8 passes of 16 windows). `--passes 1`: one 128-window pass, the older default.
+    #[arg(long)]
+    passes: Option<usize>,
     /// Rebuild the tables from the runs that have finished, training nothing.
     #[arg(long)]
     tables_only: bool,
@@ -474,6 +487,7 @@ fn main() -> Result<()> {
             graph_tern_windows,
             graph_tern_warmup,
             graph_tern_steps,
+            graph_tern_passes,
             data_dir,
             device,
         } => {
@@ -489,6 +503,7 @@ fn main() -> Result<()> {
                     graph_tern_windows,
                     graph_tern_warmup,
                     graph_tern_steps,
+                    &graph_tern_passes,
                     device.as_deref(),
                 )?;
             }
@@ -505,6 +520,7 @@ fn main() -> Result<()> {
             windows,
             warmup,
             steps,
+            passes,
             data_dir,
             device,
         } => bench::graph_tern_probe(
@@ -513,6 +529,7 @@ fn main() -> Result<()> {
             windows,
             warmup,
             steps,
+            passes,
             device.as_deref(),
         ),
         Command::BenchMemory { backend, variant } => bench::memory_probe(&backend, &variant),
@@ -558,6 +575,7 @@ fn main() -> Result<()> {
                     repeats: r.repeats,
                     skip_non_finite: r.skip_non_finite,
                     grad_clip_norm: r.grad_clip_norm,
+                    passes: r.passes,
                     max_windows: r
                         .max_windows
                         .as_deref()

@@ -38,6 +38,9 @@ pub struct Target {
     pub data: fn(split: &str) -> DataSpec,
     /// The paper's B and B+SSWNP for (model, split).
     pub paper: fn(model: &str, split: &str) -> Option<PaperRow>,
+    /// `Some(name)` when the table's models are not the paper's and `paper` gives another
+    /// model's numbers as a labelled reference: the paper model they belong to.
+    pub paper_reference: Option<&'static str>,
     /// Window cap of the quick profile.
     pub quick_windows: WindowCap,
     /// Per-model notes for the table header (what was found about a model's training).
@@ -117,7 +120,7 @@ pub fn variants(t: &Target) -> Vec<Variant> {
     v
 }
 
-const GRU_NOTE: &str = "The reference GRU is not a model of the SSWNP paper: its paper columns are empty by design (the paper's ETH-UCY numbers are Graph-TERN's and SSAGCN's, beside ours in results/eth/graph-tern*.md and ssagcn*.md; the CSV's paper_source column says so per row). ω/λ are the paper's per split.";
+const GRU_NOTE: &str = "The reference GRU is not a model of the SSWNP paper: the paper columns hold the paper's Graph-TERN (B1) numbers per split, as a reference for the scale of the errors, not a figure the GRU should match (the CSV's paper_model column names the model; our Graph-TERN and SSAGCN against their own paper rows: results/eth/graph-tern*.md and ssagcn*.md). ω/λ are the paper's per split.";
 
 const SSAGCN_NOTE: &str = "SSAGCN's NLL is computed in log space (|ρ| ≤ 1−1e-6, bounded residuals; equal to the original's density form wherever that is finite). With the original's density form, B+SSWNP (eth, seed 0, SGD 0.01) went NaN in the clean L_tp at epoch 5, and so did B at lr 0.02; in log space neither goes NaN, but both collapse to the NLL cap (B at lr 0.02 from epoch 3, B+SSWNP at lr 0.01 from epoch 18) while B at lr 0.01 keeps improving: at ω = 0.01 the noisy view's L_tp equals the clean one, so the summed L_sup doubles SGD's step. See results/eth/ssagcn-divergence.md";
 
@@ -136,6 +139,7 @@ pub const TARGETS: &[Target] = &[
             })
         },
         paper: paper::eth_ucy,
+        paper_reference: None,
         quick_windows: WindowCap {
             train: 128,
             valid: 32,
@@ -157,7 +161,10 @@ pub const TARGETS: &[Target] = &[
                 max_windows: None,
             })
         },
-        paper: |_, _| None,
+        // The GRU is no model of the paper: the paper's Graph-TERN (B1) numbers per split stand
+        // beside it as a reference, labelled as Graph-TERN's in the table and the CSV.
+        paper: |_, split| paper::eth_ucy("graph-tern", split),
+        paper_reference: Some("Graph-TERN"),
         quick_windows: WindowCap {
             train: 256,
             valid: 64,
@@ -178,6 +185,7 @@ pub const TARGETS: &[Target] = &[
             let (_, row) = paper::nba_main()[3];
             Some(row)
         },
+        paper_reference: None,
         quick_windows: WindowCap {
             train: 256,
             valid: 64,
@@ -200,6 +208,7 @@ pub const TARGETS: &[Target] = &[
             })
         },
         paper: |_, _| Some(paper::trajnet()),
+        paper_reference: None,
         quick_windows: WindowCap {
             train: 256,
             valid: 64,
@@ -243,6 +252,10 @@ pub struct Profile {
     pub grad_clip_norm: Option<f32>,
     /// Window cap of a learning run shorter than the paper's (None: every window).
     pub max_windows: Option<WindowCap>,
+    /// Backward passes per optimiser step (None: the model's own): the step's scenes
+    /// (`batch_size × grad_accumulation`) in that many batches whose gradients are summed, the
+    /// same step for a model whose loss sums over scenes, with less memory per pass.
+    pub passes: Option<usize>,
 }
 
 impl Profile {
@@ -278,6 +291,12 @@ impl Profile {
                 t.push('-');
             }
             t += &format!("clip{c}");
+        }
+        if let Some(n) = self.passes {
+            if !t.is_empty() {
+                t.push('-');
+            }
+            t += &format!("pass{n}");
         }
         if t.is_empty() { "full".into() } else { t }
     }
@@ -364,6 +383,21 @@ pub fn experiment(
     }
     if p.repeats.is_some() {
         exp.eval.repeats = p.repeats;
+    }
+    if let Some(n) = p.passes {
+        if !exp.model.sums_over_scenes() {
+            bail!(
+                "--passes: {model}'s loss is a mean over the batch, so summing the gradients of \
+                 smaller batches would change the step; only models whose loss sums over scenes \
+                 (graph-tern) take it"
+            );
+        }
+        let step = training.batch_size * training.grad_accumulation;
+        if n == 0 || step % n != 0 {
+            bail!("--passes {n}: must divide the {step} scenes of one {model} optimiser step");
+        }
+        training.batch_size = step / n;
+        training.grad_accumulation = n;
     }
     exp.training = Some(training);
     Ok(exp)
@@ -745,13 +779,17 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
         "- cells: mean ± std over seeds; paired S − B: per-seed differences, mean ± std; Col-I / Col-II: TrajNet++ collision rates of the first of K i.i.d. decoder samples on the test part (`eval --protocol decode`; 0.1 m radius; every evaluated agent as primary where the data names none), mean over seeds; † a run diverged (its numbers are left out, see the list below); ‡ steps skipped on non-finite values"
     )?;
     writeln!(md)?;
+    let paper_label = match t.paper_reference {
+        Some(r) => format!("paper {r} "),
+        None => "paper ".to_string(),
+    };
     writeln!(
         md,
-        "| split | ω/λ | seeds | paper B | paper B+SSWNP | paper RD ADE/FDE | our B | our B+SSWNP | our RD ADE/FDE | paired S − B ADE | paired S − B FDE | Col-I / Col-II % B | Col-I / Col-II % S | best epochs B / S | epochs run B / S | s/epoch B / S |"
+        "| split | ω/λ | seeds | {paper_label}B | {paper_label}B+SSWNP | {paper_label}RD ADE/FDE | our B | our B+SSWNP | our RD ADE/FDE | paired S − B ADE | paired S − B FDE | Col-I / Col-II % B | Col-I / Col-II % S | best epochs B / S | epochs run B / S | s/epoch B / S |"
     )?;
     writeln!(md, "|{}", "---|".repeat(16))?;
     let mut csv = String::from(
-        "target,model,split,omega,lambda,profile,max_epochs,seeds_b,seeds_s,paper_b_ade,paper_b_fde,paper_s_ade,paper_s_fde,b_ade,b_ade_std,b_fde,b_fde_std,s_ade,s_ade_std,s_fde,s_fde_std,paired_ade,paired_ade_std,paired_fde,paired_fde_std,b_col1,b_col2,s_col1,s_col2,b_best_epochs,s_best_epochs,b_last_epochs,s_last_epochs,b_diverged,s_diverged,b_skipped_steps,s_skipped_steps,b_epoch_s,s_epoch_s,paper_source\n",
+        "target,model,split,omega,lambda,profile,max_epochs,seeds_b,seeds_s,paper_b_ade,paper_b_fde,paper_s_ade,paper_s_fde,b_ade,b_ade_std,b_fde,b_fde_std,s_ade,s_ade_std,s_fde,s_fde_std,paired_ade,paired_ade_std,paired_fde,paired_fde_std,b_col1,b_col2,s_col1,s_col2,b_best_epochs,s_best_epochs,b_last_epochs,s_last_epochs,b_diverged,s_diverged,b_skipped_steps,s_skipped_steps,b_epoch_s,s_epoch_s,paper_model,paper_source\n",
     );
     let mut notes = Vec::new();
     for split in t.splits {
@@ -836,7 +874,7 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
         let (pf, pfs) = ms(&df);
         writeln!(
             csv,
-            "{},{model},{split},{},{},{},{},{},{},{},{},{},{},{ba},{bas},{bf},{bfs},{sa},{sas},{sf},{sfs},{pa},{pas},{pf},{pfs},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{model},{split},{},{},{},{},{},{},{},{},{},{},{ba},{bas},{bf},{bfs},{sa},{sas},{sf},{sfs},{pa},{pas},{pf},{pfs},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             t.name,
             o(ol.map(|o| o.omega)),
             o(ol.map(|o| o.lambda)),
@@ -860,10 +898,17 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
             s.skipped_steps,
             ms(&b.epoch_s).0,
             ms(&s.epoch_s).0,
-            if p.is_some() {
-                "shared/design/paper-tables.md"
-            } else {
-                "none: not a model or split of the paper"
+            match (p, t.paper_reference) {
+                (None, _) => String::new(),
+                (Some(_), Some(r)) => r.to_string(),
+                (Some(_), None) => model.to_string(),
+            },
+            match (p, t.paper_reference) {
+                (None, _) => "none: not a model or split of the paper".to_string(),
+                (Some(_), Some(r)) => format!(
+                    "shared/design/paper-tables.md: {r}'s row; {model} is not a paper model (reference only)"
+                ),
+                (Some(_), None) => "shared/design/paper-tables.md".to_string(),
             },
         )?;
         if let Err(e) = plot_valid_curves(a, model, split, &out) {
@@ -964,6 +1009,9 @@ fn profile_flags(p: &Profile) -> String {
     }
     if let Some(c) = p.grad_clip_norm {
         s += &format!(" --grad-clip-norm {c}");
+    }
+    if let Some(n) = p.passes {
+        s += &format!(" --passes {n}");
     }
     if let Some(r) = p.repeats {
         s += &format!(" --repeats {r}");
@@ -1408,6 +1456,39 @@ mod tests {
         assert_eq!(variants(target("eth").unwrap()).len(), 2);
     }
 
+    /// `--passes` splits Graph-TERN's 128-window step and keeps its scene count; it names its
+    /// own run folder; a model whose loss is a mean refuses it.
+    #[test]
+    fn passes_split_a_summed_step_and_only_a_summed_one() {
+        let t = target("eth").unwrap();
+        let training = |passes| {
+            let p = Profile {
+                epochs: Some(32),
+                grad_clip_norm: Some(100.0),
+                passes,
+                ..Default::default()
+            };
+            experiment(t, "graph-tern", "eth", "B", 0, &p).map(|e| {
+                let c = e.training();
+                (c.batch_size, c.grad_accumulation, p.tag())
+            })
+        };
+        assert_eq!(training(None).unwrap(), (16, 8, "e32-clip100".into()));
+        assert_eq!(
+            training(Some(1)).unwrap(),
+            (128, 1, "e32-clip100-pass1".into())
+        );
+        assert_eq!(training(Some(4)).unwrap().0, 32);
+        assert!(training(Some(3)).is_err());
+        assert!(training(Some(0)).is_err());
+        let gru = Profile {
+            passes: Some(2),
+            ..Default::default()
+        };
+        let e = experiment(target("eth-gru").unwrap(), "gru", "eth", "B", 0, &gru).unwrap_err();
+        assert!(format!("{e:#}").contains("mean"), "{e:#}");
+    }
+
     #[test]
     fn a_window_capped_profile_caps_every_part_and_names_its_own_tables() {
         let t = target("nba").unwrap();
@@ -1503,6 +1584,19 @@ mod tests {
             pngs.iter().any(|n| n.contains("-eth-valid-minADE")),
             "{pngs:?}"
         );
+        // The GRU is no paper model: its paper columns are Graph-TERN's, and say so.
+        let results = tmp.path().join("results").join("eth").join("quick");
+        let md = std::fs::read_to_string(results.join("gru.md")).unwrap();
+        assert!(md.contains("| paper Graph-TERN B | paper Graph-TERN B+SSWNP |"));
+        assert!(md.contains("| 0.42 / 0.58 | 0.38 / 0.48 |"), "{md}");
+        let csv = std::fs::read_to_string(results.join("gru.csv")).unwrap();
+        let rows: Vec<Vec<&str>> = csv.lines().map(|l| l.split(',').collect()).collect();
+        let col = |name: &str| rows[0].iter().position(|c| *c == name).unwrap();
+        assert_eq!(rows[1].len(), rows[0].len(), "{csv}");
+        assert_eq!(rows[1][col("paper_b_ade")], "0.42");
+        assert_eq!(rows[1][col("paper_s_fde")], "0.48");
+        assert_eq!(rows[1][col("paper_model")], "Graph-TERN");
+        assert!(rows[1][col("paper_source")].contains("reference only"));
         let dir = run_dir(&args(false), "gru", "eth", "B", 0);
         let summary = dir.join("summary.json");
         let mut s: serde_json::Value =

@@ -59,6 +59,51 @@ pub fn read_summary(run_dir: &Path) -> Option<TrainSummary> {
     serde_json::from_str(&text).ok()
 }
 
+/// Fails when `exp` may not be trained in `run_dir` because the directory's `config.ron` says
+/// another config: on `--resume` always, otherwise when the directory holds results (a summary
+/// or a checkpoint) that training would overwrite, e.g. after a default changed. The error
+/// names the lines that differ.
+fn refuse_other_config(run_dir: &Path, exp: &Experiment, resume: bool) -> Result<()> {
+    let ron_path = run_dir.join("config.ron");
+    let has_results =
+        run_dir.join("summary.json").exists() || sswnp::train::last_checkpoint(run_dir).is_some();
+    if !ron_path.exists() || !(resume || has_results) {
+        return Ok(());
+    }
+    let old = match crate::experiment::load(&ron_path) {
+        Ok(old) if old == *exp => return Ok(()),
+        Ok(old) => crate::experiment::to_ron(&old),
+        Err(e) if resume => return Err(e),
+        Err(e) => format!("(unreadable: {e:#})"),
+    };
+    let new = crate::experiment::to_ron(exp);
+    let (o, n): (Vec<&str>, Vec<&str>) = (old.lines().collect(), new.lines().collect());
+    let diff: Vec<String> = if o.len() == n.len() {
+        o.iter()
+            .zip(&n)
+            .filter(|(a, b)| a != b)
+            .map(|(a, b)| format!("  was {}\n  now {}", a.trim(), b.trim()))
+            .collect()
+    } else {
+        vec![format!("  was:\n{old}\n  now:\n{new}")]
+    };
+    if resume {
+        bail!(
+            "{}: --resume with a different config than the run was started with; use another \
+             --run-dir or the same config. Differences:\n{}",
+            ron_path.display(),
+            diff.join("\n")
+        )
+    }
+    bail!(
+        "{} holds a run of another config than this one; training here would overwrite its \
+         results. Move the directory away (or train with the config it was started with, e.g. \
+         the build that started it). Differences:\n{}",
+        run_dir.display(),
+        diff.join("\n")
+    )
+}
+
 /// `train`: writes the resolved config, trains, evaluates on the test part with the model's
 /// own protocol and writes `summary.json`. A run that diverges (non-finite loss with the
 /// default policy) writes a summary saying where and returns the error.
@@ -67,16 +112,7 @@ pub fn train(a: TrainArgs<'_>) -> Result<TrainSummary> {
     std::fs::create_dir_all(a.run_dir)
         .with_context(|| format!("creating {}", a.run_dir.display()))?;
     let ron_path = a.run_dir.join("config.ron");
-    if a.resume && ron_path.exists() {
-        let old = crate::experiment::load(&ron_path)?;
-        if old != exp {
-            bail!(
-                "{}: --resume with a different config than the run was started with; \
-                 use another --run-dir or the same config",
-                ron_path.display()
-            );
-        }
-    }
+    refuse_other_config(a.run_dir, &exp, a.resume)?;
     // A stale summary must not describe this run if it is interrupted.
     let _ = std::fs::remove_file(a.run_dir.join("summary.json"));
     write_atomic(&ron_path, &crate::experiment::to_ron(&exp))?;
@@ -542,6 +578,52 @@ pub(crate) mod test_runs {
             kill_after_epoch: None,
         })
         .unwrap();
+    }
+
+    /// A run directory with results of one config is never trained over with another.
+    #[test]
+    fn a_run_of_another_config_is_not_overwritten() {
+        let device = Device::flex();
+        let tmp = tempfile::tempdir().unwrap();
+        let run = tmp.path().join("run");
+        tiny_run(&run, &device);
+        let summary = std::fs::read_to_string(run.join("summary.json")).unwrap();
+        let mut other = crate::experiment::load(&run.join("config.ron")).unwrap();
+        other.training.as_mut().unwrap().batch_size += 1;
+        let e = train(TrainArgs {
+            exp: &other,
+            data_dir: &run,
+            run_dir: &run,
+            resume: false,
+            device: &device,
+            label: "test-run".into(),
+            lines: true,
+            kill_after_epoch: None,
+        })
+        .unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(msg.contains("another config"), "{msg}");
+        assert!(msg.contains("batch_size"), "{msg}");
+        let resumed = train(TrainArgs {
+            exp: &other,
+            data_dir: &run,
+            run_dir: &run,
+            resume: true,
+            device: &device,
+            label: "test-run".into(),
+            lines: true,
+            kill_after_epoch: None,
+        })
+        .unwrap_err();
+        let msg = format!("{resumed:#}");
+        assert!(
+            msg.contains("--resume") && msg.contains("batch_size"),
+            "{msg}"
+        );
+        assert_eq!(
+            std::fs::read_to_string(run.join("summary.json")).unwrap(),
+            summary
+        );
     }
 
     #[test]

@@ -225,22 +225,98 @@ impl ModuleVisitor for Directional<'_> {
     }
 }
 
-/// The training loss of a tiny batch with a fixed random stream.
-fn tiny_loss(model: &GraphTern, batch: &PackedScenes, which: &str) -> Tensor<1> {
-    let mut draws = HostDraws::new(2024);
-    let fe = model.control_features(&batch.obs, true, &mut draws);
-    let l = model.loss_from_features(
+/// The training losses of `batch` with the random numbers of `draws`.
+fn training_loss(
+    model: &GraphTern,
+    batch: &PackedScenes,
+    draws: &mut impl Draws,
+) -> super::GraphTernLoss {
+    let fe = model.control_features(&batch.obs, true, draws);
+    model.loss_from_features(
         fe,
         &batch.obs,
         batch.obs.last(),
         batch.future.clone(),
         true,
-        &mut draws,
-    );
+        draws,
+    )
+}
+
+/// The training loss of a tiny batch with a fixed random stream.
+fn tiny_loss(model: &GraphTern, batch: &PackedScenes, which: &str) -> Tensor<1> {
+    let l = training_loss(model, batch, &mut HostDraws::new(2024));
     match which {
         "r" => l.r_loss,
         _ => l.total,
     }
+}
+
+/// The same number everywhere: a window's draws do not depend on the windows beside it.
+struct ConstDraws;
+
+impl Draws for ConstDraws {
+    fn uniform<const D: usize>(&mut self, shape: [usize; D], device: &Device) -> Tensor<D> {
+        Tensor::full(shape, 0.7, device)
+    }
+    fn normal<const D: usize>(&mut self, shape: [usize; D], device: &Device) -> Tensor<D> {
+        Tensor::full(shape, 0.3, device)
+    }
+}
+
+/// Every parameter's gradient of the training loss, flattened, in visiting order.
+fn all_gradients(model: &GraphTern, batch: &PackedScenes) -> Vec<Vec<f32>> {
+    struct Collect<'a> {
+        grads: &'a GradientsParams,
+        out: Vec<Vec<f32>>,
+    }
+    impl ModuleVisitor for Collect<'_> {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            let n = param.val().shape().num_elements();
+            self.out.push(match self.grads.get::<D>(param.id) {
+                Some(g) => floats(g.reshape([n])),
+                None => vec![0.0; n],
+            });
+        }
+    }
+    let loss = training_loss(model, batch, &mut ConstDraws);
+    let grads = GradientsParams::from_grads(loss.total.backward(), model);
+    let mut c = Collect {
+        grads: &grads,
+        out: Vec::new(),
+    };
+    model.visit(&mut c);
+    c.out
+}
+
+/// What `--passes` rests on: the gradient of a batch is the sum of its parts' gradients (the
+/// loss sums over windows), so one step over 128 windows may run as 8 passes of 16.
+#[test]
+fn a_batchs_gradient_is_the_sum_of_its_parts_gradients() {
+    let ad = Device::flex().autodiff();
+    let scenes = fixture_windows();
+    let (a, b) = (
+        vec![scenes[0].clone(), scenes[8].clone()],
+        vec![scenes[3].clone(), scenes[12].clone()],
+    );
+    let both: Vec<Scene> = a.iter().chain(&b).cloned().collect();
+    let model = test_model(&ad);
+    let pack = |s: &[Scene]| PackedScenes::new(s, &ad).unwrap();
+    let g_both = all_gradients(&model, &pack(&both));
+    let g_a = all_gradients(&model, &pack(&a));
+    let g_b = all_gradients(&model, &pack(&b));
+    let mut nonzero = 0;
+    for ((gab, ga), gb) in g_both.iter().zip(&g_a).zip(&g_b) {
+        let sum: Vec<f32> = ga.iter().zip(gb).map(|(x, y)| x + y).collect();
+        let scale = gab.iter().fold(0.0f32, |m, x| m.max(x.abs())).max(1e-6);
+        nonzero += usize::from(scale > 1e-6);
+        assert!(
+            max_abs_diff(gab, &sum) <= 1e-4 * scale.max(1.0),
+            "{} vs {}",
+            max_abs_diff(gab, &sum),
+            scale
+        );
+    }
+    assert!(nonzero > g_both.len() / 2, "{nonzero} of {}", g_both.len());
 }
 
 #[test]
@@ -438,7 +514,10 @@ fn trains_b_and_b_plus_sswnp_through_the_sswnp_training_loop() {
     let mut cfg = super::GraphTernTrainingConfig::new()
         .with_epochs(2)
         .with_batch_windows(4)
+        .with_pass_windows(2)
         .to_sswnp(5);
+    // Two backward passes of 2 windows per optimiser step, as the default 8 × 16.
+    assert_eq!((cfg.batch_size, cfg.grad_accumulation), (2, 2));
     cfg.valid_k = 3;
     let eth = super::paper_sswnp_defaults("eth").unwrap();
     for sswnp in [

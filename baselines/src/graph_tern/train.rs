@@ -25,6 +25,11 @@ pub struct GraphTernTrainingConfig {
     /// Windows per optimiser step (gradients summed over them).
     #[config(default = 128)]
     pub batch_windows: usize,
+    /// Windows per backward pass in `to_sswnp`: each step sums the gradients of
+    /// `batch_windows / pass_windows` passes (burn-train's gradient accumulation), the same
+    /// optimiser step as one 128-window pass with a sixth of its peak memory.
+    #[config(default = 16)]
+    pub pass_windows: usize,
     /// StepLR period in epochs.
     #[config(default = 128)]
     pub lr_step_epochs: usize,
@@ -64,20 +69,29 @@ impl GraphTernTrainingConfig {
         SgdConfig::new()
     }
 
-    /// The same settings for `sswnp::train::fit`: batches of 128 windows with the model's
-    /// window-summed loss, plain SGD, StepLR counted in epochs, no clipping, no early stopping,
-    /// model selection on the validation loss. `valid_k = 0`: the original selects on the loss
-    /// only, and sampling metrics every epoch would cost time.
+    /// The same settings for `sswnp::train::fit`: steps of 128 windows with the model's
+    /// window-summed loss, in batches of `pass_windows` whose gradients are summed (a
+    /// `pass_windows` that does not divide `batch_windows` falls back to one pass per step),
+    /// plain SGD, StepLR counted in epochs, no clipping, no early stopping, model selection on
+    /// the validation loss. `valid_k = 0`: the original selects on the loss only, and sampling
+    /// metrics every epoch would cost time.
     pub fn to_sswnp(&self, seed: u64) -> TrainingConfig {
-        TrainingConfig::plain_sgd(
-            self.epochs,
-            self.batch_windows,
-            self.lr,
-            self.lr_step_epochs,
-            self.lr_gamma,
-            true,
-            seed,
-        )
+        let pass = match self.pass_windows {
+            p if p > 0 && self.batch_windows % p == 0 => p,
+            _ => self.batch_windows,
+        };
+        TrainingConfig {
+            grad_accumulation: self.batch_windows / pass.max(1),
+            ..TrainingConfig::plain_sgd(
+                self.epochs,
+                pass,
+                self.lr,
+                self.lr_step_epochs,
+                self.lr_gamma,
+                true,
+                seed,
+            )
+        }
     }
 }
 
@@ -116,10 +130,16 @@ mod tests {
         assert_eq!(c.steps_per_epoch(2785), 22);
         assert_eq!(c.lr_step_iterations(2785), 128 * 22);
         let t = c.to_sswnp(3);
+        // 8 passes of 16 windows summed per step: the same 22 optimiser steps an epoch.
         assert_eq!(
             (t.batch_size, t.epochs, t.grad_accumulation, t.seed),
-            (128, 512, 1, 3)
+            (16, 512, 8, 3)
         );
+        assert_eq!(2785usize.div_ceil(t.batch_size).div_ceil(8), 22);
+        let one_pass = c.clone().with_pass_windows(128).to_sswnp(3);
+        assert_eq!((one_pass.batch_size, one_pass.grad_accumulation), (128, 1));
+        let odd = c.clone().with_pass_windows(48).to_sswnp(3);
+        assert_eq!((odd.batch_size, odd.grad_accumulation), (128, 1));
         assert_eq!(
             t.lr_schedule,
             sswnp::train::LrSchedule::Step {

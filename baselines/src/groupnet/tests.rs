@@ -146,11 +146,11 @@ fn initialisation_follows_the_original() {
     ] {
         let s = stats(&model, path);
         assert_eq!(s.len(), 2, "{path}: one per block");
-        for (mean, std, _) in s {
+        for (mean, std, n) in s {
             let want = (2.0f64 / fan_in).sqrt();
             assert!(
-                mean.abs() < 0.1 * want && (std / want - 1.0).abs() < 0.1,
-                "{path}: {std}"
+                drawn_from(mean, std, n, 0.0, want),
+                "{path}: {mean} ± {std} (n = {n})"
             );
         }
     }
@@ -168,14 +168,32 @@ fn initialisation_follows_the_original() {
     for path in ["out_mlp.weight", "qz_layer.weight"] {
         let s = stats(&model, path);
         assert_eq!(s.len(), 1);
-        assert!((s[0].1 / 0.01 - 1.0).abs() < 0.05, "{path}: {}", s[0].1);
+        let (mean, std, n) = s[0];
+        assert!(
+            drawn_from(mean, std, n, 0.0, 0.01),
+            "{path}: {mean} ± {std} (n = {n})"
+        );
     }
     for path in ["out_mlp.bias", "qz_layer.bias"] {
         assert!(stats(&model, path).iter().all(|s| s.1 == 0.0 && s.0 == 0.0));
     }
     // Default Linear: U(±1/√fan_in), std = 1/√(3·fan_in); the prior layer keeps it.
-    let s = stats(&model, "pz_layer.weight")[0];
-    assert!((s.1 * (3.0f64 * 256.0).sqrt() - 1.0).abs() < 0.05);
+    let (mean, std, n) = stats(&model, "pz_layer.weight")[0];
+    let want = 1.0 / (3.0f64 * 256.0).sqrt();
+    assert!(
+        drawn_from(mean, std, n, 0.0, want),
+        "{mean} ± {std} (n = {n})"
+    );
+}
+
+/// Whether `n` values of sample mean `mean` and standard deviation `std` are plausibly drawn
+/// from a distribution of mean `mu` and deviation `sigma`: both within 5 standard errors
+/// (σ/√n for the mean, σ/√(2n) for the deviation). A bound on the sample size, not on one
+/// seed's draws, because tests running beside this one draw from the same device generator.
+fn drawn_from(mean: f64, std: f64, n: usize, mu: f64, sigma: f64) -> bool {
+    let n = n as f64;
+    (mean - mu).abs() < 5.0 * sigma / n.sqrt()
+        && (std - sigma).abs() < 5.0 * sigma / (2.0 * n).sqrt()
 }
 
 #[test]

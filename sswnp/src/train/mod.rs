@@ -336,6 +336,14 @@ impl TrainingConfig {
                 &format!("must be finite and > 0, got {c}"),
             );
         }
+        if self.grad_clip_global_norm.is_some() && self.grad_accumulation > 1 {
+            // The step clips before burn-train sums the batches: it would bound each batch's
+            // norm, not the optimiser step's.
+            return bad(
+                "grad_clip_global_norm",
+                "cannot be combined with grad_accumulation > 1 (it would clip each batch, not the accumulated step); use grad_clip_norm or grad_accumulation = 1",
+            );
+        }
         if self.early_stopping_patience == Some(0) {
             return bad("early_stopping_patience", "must be >= 1 when set");
         }
@@ -667,6 +675,23 @@ mod schedule_tests {
         assert_eq!(c.lr_schedule.lr_at_epoch(1.0, 0), 1.0);
         assert_eq!(c.lr_schedule.lr_at_epoch(1.0, 1), 0.5);
         assert_eq!(c.lr_schedule.lr_at_epoch(1.0, 3), 0.25);
+    }
+
+    #[test]
+    fn global_clipping_with_accumulation_is_rejected() {
+        let c = TrainingConfig {
+            grad_accumulation: 4,
+            grad_clip_global_norm: Some(5.0),
+            ..TrainingConfig::default()
+        };
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("grad_clip_global_norm"), "{e}");
+        let per_parameter = TrainingConfig {
+            grad_clip_global_norm: None,
+            grad_clip_norm: Some(5.0),
+            ..c
+        };
+        assert!(per_parameter.validate().is_ok());
     }
 
     #[test]

@@ -53,6 +53,7 @@ impl Model for GraphTernModel {
     type P = GraphTern;
     type Spec = GraphTernSpec;
     const NAME: &'static str = "graph-tern";
+    const SUMS_OVER_SCENES: bool = true;
     /// `test.py` averages 10 whole-test repeats.
     const REPEATS: usize = 10;
 

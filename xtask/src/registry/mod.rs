@@ -89,6 +89,10 @@ pub trait Model: 'static {
     const K: usize = 20;
     /// Whole-test repeats of its own evaluation (models whose protocol averages repeats).
     const REPEATS: usize = 1;
+    /// Whether the model's loss is a sum over scenes (`LossReduction::SumOverScenes`): then a
+    /// step's scenes may be split into batches whose gradients are summed without changing the
+    /// step (`reproduce --passes`).
+    const SUMS_OVER_SCENES: bool = false;
     /// Builds the predictor for data of `shape`.
     fn build(spec: &Self::Spec, shape: DataShape, device: &Device) -> Result<Self::P>;
     /// The original's training schedule (optimiser, rate, schedule, batch, epochs).
@@ -183,6 +187,13 @@ macro_rules! models {
                 None
             }
 
+            /// See [`Model::SUMS_OVER_SCENES`].
+            pub fn sums_over_scenes(&self) -> bool {
+                match self {
+                    $(Self::$variant(_) => <$model as Model>::SUMS_OVER_SCENES,)*
+                }
+            }
+
             /// Names of all registered models.
             pub fn names() -> Vec<&'static str> {
                 vec![$(<$model as Model>::NAME),*]
@@ -214,5 +225,32 @@ mod tests {
         sorted.dedup();
         assert_eq!(sorted.len(), names.len());
         assert!(ModelSpec::by_name("nope").is_none());
+    }
+
+    /// `SUMS_OVER_SCENES` says what the built predictor's `loss_reduction` says.
+    #[test]
+    fn sums_over_scenes_is_the_predictors_loss_reduction() {
+        struct Check;
+        impl ModelVisitor for Check {
+            type Output = Option<(bool, bool)>;
+            fn visit<M: Model>(self, spec: &M::Spec) -> Self::Output {
+                let shape = DataShape {
+                    t_obs: 8,
+                    t_pred: 12,
+                };
+                let p = M::build(spec, shape, &Device::flex()).ok()?;
+                let sums = p.loss_reduction() == sswnp::LossReduction::SumOverScenes;
+                Some((M::SUMS_OVER_SCENES, sums))
+            }
+        }
+        let mut built = Vec::new();
+        for n in ModelSpec::names() {
+            if let Some((declared, actual)) = ModelSpec::by_name(n).unwrap().visit(Check) {
+                assert_eq!(declared, actual, "{n}");
+                built.push((n, actual));
+            }
+        }
+        assert!(built.contains(&("graph-tern", true)), "{built:?}");
+        assert!(built.contains(&("gru", false)), "{built:?}");
     }
 }
