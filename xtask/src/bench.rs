@@ -191,17 +191,79 @@ pub struct GraphTernProbe {
     pub rss_before_mib: f64,
     /// VmHWM after the last step (MiB).
     pub rss_peak_mib: f64,
+    /// How the windows were dealt to the passes: `shuffled` (a seeded permutation, as training's
+    /// shuffled batches) or `consecutive` (the evenly drawn order, before session 20).
+    #[serde(default = "consecutive")]
+    pub order: String,
+    /// Mean number of distinct window sizes per pass: the packed layout runs its graph ops once
+    /// per size, so this is what makes a pass of few windows cost more or less.
+    #[serde(default)]
+    pub size_groups: f64,
 }
 
 fn one() -> usize {
     1
 }
 
+fn consecutive() -> String {
+    "consecutive".into()
+}
+
+/// How `bench-graph-tern` deals its windows to the passes of a step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum PassOrder {
+    /// A seeded random permutation first: each pass holds windows from all over the part, as a
+    /// shuffled training batch does.
+    Shuffled,
+    /// The evenly drawn order: neighbouring windows (similar sizes) share a pass.
+    Consecutive,
+}
+
+impl PassOrder {
+    fn name(self) -> &'static str {
+        match self {
+            Self::Shuffled => "shuffled",
+            Self::Consecutive => "consecutive",
+        }
+    }
+}
+
+/// A Fisher–Yates permutation of `0..n` from a SplitMix64 stream of `seed` (the bench's own;
+/// only its being fixed matters).
+fn permutation(n: usize, seed: u64) -> Vec<usize> {
+    let mut state = seed;
+    let mut next = move || {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    };
+    let mut p: Vec<usize> = (0..n).collect();
+    for i in (1..n).rev() {
+        let j = (next() % (i as u64 + 1)) as usize;
+        p.swap(i, j);
+    }
+    p
+}
+
+/// Mean over `chunks` of the number of distinct values in each.
+fn mean_distinct(chunks: &[Vec<usize>]) -> f64 {
+    let distinct = |c: &Vec<usize>| {
+        let mut c = c.clone();
+        c.sort_unstable();
+        c.dedup();
+        c.len()
+    };
+    chunks.iter().map(distinct).sum::<usize>() as f64 / chunks.len().max(1) as f64
+}
+
 /// The hidden `bench-graph-tern` probe: Graph-TERN's training step (augment, forward, backward,
 /// SGD step) on `windows` windows drawn evenly over the eth split's training part, as `passes`
 /// packed batches of consecutive windows whose gradients are summed before the one SGD step
 /// (what `grad_accumulation` does in training), in a fresh process so that VmHWM is this
-/// configuration's peak.
+/// configuration's peak. `order` says which windows share a pass.
+#[allow(clippy::too_many_arguments)]
 pub fn graph_tern_probe(
     data_dir: &Path,
     variant: &str,
@@ -209,6 +271,7 @@ pub fn graph_tern_probe(
     warmup: usize,
     steps: usize,
     passes: usize,
+    order: PassOrder,
     device: Option<&str>,
 ) -> Result<()> {
     use burn::optim::GradientsAccumulator;
@@ -223,10 +286,16 @@ pub fn graph_tern_probe(
     )
     .with_context(|| format!("eth training windows under {}", data_dir.display()))?;
     let all = part.scenes;
-    let picked: Vec<_> = evenly_spaced(all.len(), windows)
+    let mut picked: Vec<_> = evenly_spaced(all.len(), windows)
         .into_iter()
         .map(|i| all[i].clone())
         .collect();
+    if order == PassOrder::Shuffled {
+        picked = permutation(picked.len(), 0)
+            .into_iter()
+            .map(|i| picked[i].clone())
+            .collect();
+    }
     let (_, device) = crate::device::resolve(device)?;
     let ad = device.autodiff();
     ad.seed(0);
@@ -237,6 +306,10 @@ pub fn graph_tern_probe(
         );
     }
     let per_pass = picked.len().div_ceil(passes);
+    let sizes: Vec<Vec<usize>> = picked
+        .chunks(per_pass)
+        .map(|c| c.iter().map(|s| s.agents).collect())
+        .collect();
     let batches: Vec<_> = picked
         .chunks(per_pass)
         .map(|c| SceneBatcher::default().batch_scenes(c, &ad))
@@ -281,6 +354,8 @@ pub fn graph_tern_probe(
         step_cpu_ms,
         rss_before_mib: before,
         rss_peak_mib: vm_hwm_mib(),
+        order: order.name().into(),
+        size_groups: mean_distinct(&sizes),
     };
     println!("{}", serde_json::to_string(&probe)?);
     Ok(())
@@ -320,6 +395,7 @@ pub fn run_graph_tern(
     warmup: usize,
     steps: usize,
     passes: &[usize],
+    order: PassOrder,
     device: Option<&str>,
 ) -> Result<()> {
     if passes.is_empty() {
@@ -334,6 +410,7 @@ pub fn run_graph_tern(
             .args(["--device", &device_name])
             .args(["--windows", &windows.to_string()])
             .args(["--passes", &n.to_string()])
+            .args(["--order", order.name()])
             .args([
                 "--warmup",
                 &warmup.to_string(),
@@ -358,22 +435,27 @@ pub fn run_graph_tern(
     println!(
         "\n== Graph-TERN train step (augment, forward, backward, SGD), eth training part: {} windows \
          drawn evenly of {}, {} pedestrians (max {} per window), packed in `passes` batches of \
-         consecutive windows, gradients summed, one SGD step; median of {} \
+         {} windows, gradients summed, one SGD step; median of {} \
          step(s) after {} warm-up; device {}, {} CPU thread(s) available; figures under the \
          machine's load ==",
         p0.windows,
         p0.train_windows,
         p0.pedestrians,
         p0.max_per_window,
+        match order {
+            PassOrder::Shuffled => "shuffled (seeded permutation, as training's batches)",
+            PassOrder::Consecutive => "consecutive",
+        },
         steps,
         warmup,
         device_name,
         std::thread::available_parallelism().map_or(1, |n| n.get()),
     );
     println!(
-        "{:<9} {:>6} {:>9} {:>12} {:>8} {:>10} {:>9} {:>7} {:>15} {:>14}",
+        "{:<9} {:>6} {:>11} {:>9} {:>12} {:>8} {:>10} {:>9} {:>7} {:>15} {:>14}",
         "variant",
         "passes",
+        "sizes/pass",
         "step (s)",
         "CPU s/step",
         "ms/ped",
@@ -394,9 +476,10 @@ pub fn run_graph_tern(
         // included).
         let epoch_s = per_ped * p.train_pedestrians as f64 / 1e3;
         println!(
-            "{:<9} {:>6} {:>9.2} {:>12.2} {:>8.2} {:>10.2} {:>9.0} {:>6.2}x {:>15.1} {:>14.1}",
+            "{:<9} {:>6} {:>11.1} {:>9.2} {:>12.2} {:>8.2} {:>10.2} {:>9.0} {:>6.2}x {:>15.1} {:>14.1}",
             p.variant,
             p.passes,
+            p.size_groups,
             ms / 1e3,
             median(&p.step_cpu_ms) / 1e3,
             per_ped,
@@ -410,7 +493,8 @@ pub fn run_graph_tern(
     println!(
         "(ms/ped, windows/s and the estimates use the wall time; CPU s/step is user + system time \
          of all threads. Epoch estimate: ms/ped × the training part's {} pedestrians in {} \
-         windows, training steps only, no validation; vs B: against B with as many passes)",
+         windows, training steps only, no validation; vs B: against B with as many passes; \
+         sizes/pass: distinct window sizes in a pass, the packed layout's groups)",
         p0.train_pedestrians, p0.train_windows
     );
     println!("(split estimates: {} pass(es) per step)", passes[0]);
@@ -541,4 +625,29 @@ pub fn conv_probe(b: usize, c: usize, h: usize, w: usize, k: usize, reps: usize)
         2.0 * (n * n * n) as f64 / mm / 1e9
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn permutation_is_a_fixed_permutation_that_mixes() {
+        let p = permutation(128, 0);
+        let mut sorted = p.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, (0..128).collect::<Vec<_>>());
+        assert_eq!(p, permutation(128, 0));
+        assert_ne!(p, permutation(128, 1));
+        // A pass of 16 draws from all over the order, not from one stretch of it.
+        let first: Vec<usize> = p[..16].to_vec();
+        assert!(first.iter().max().unwrap() - first.iter().min().unwrap() > 64);
+    }
+
+    #[test]
+    fn distinct_sizes_per_pass() {
+        let chunks = vec![vec![3, 3, 4], vec![5, 5, 5], vec![1, 2, 3]];
+        assert_eq!(mean_distinct(&chunks), (2.0 + 1.0 + 3.0) / 3.0);
+        assert!(mean_distinct(&[]).abs() < 1e-12);
+    }
 }

@@ -118,6 +118,10 @@ enum Command {
         /// does (128 windows in passes of 16); the split estimates use the first value.
         #[arg(long, value_delimiter = ',', default_value = "8")]
         graph_tern_passes: Vec<usize>,
+        /// Graph-TERN: which windows share a pass: shuffled (as training's batches) or
+        /// consecutive (neighbouring windows, similar sizes: fewer groups, a faster pass).
+        #[arg(long, value_enum, default_value = "shuffled")]
+        graph_tern_order: bench::PassOrder,
         /// Data directory (Graph-TERN bench).
         #[arg(long, env = "SSWNP_DATA_DIR", default_value = "data")]
         data_dir: PathBuf,
@@ -138,6 +142,8 @@ enum Command {
         steps: usize,
         #[arg(long, default_value_t = 1)]
         passes: usize,
+        #[arg(long, value_enum, default_value = "shuffled")]
+        order: bench::PassOrder,
         #[arg(long, env = "SSWNP_DATA_DIR", default_value = "data")]
         data_dir: PathBuf,
         #[arg(long)]
@@ -488,6 +494,7 @@ fn main() -> Result<()> {
             graph_tern_warmup,
             graph_tern_steps,
             graph_tern_passes,
+            graph_tern_order,
             data_dir,
             device,
         } => {
@@ -504,6 +511,7 @@ fn main() -> Result<()> {
                     graph_tern_warmup,
                     graph_tern_steps,
                     &graph_tern_passes,
+                    graph_tern_order,
                     device.as_deref(),
                 )?;
             }
@@ -521,6 +529,7 @@ fn main() -> Result<()> {
             warmup,
             steps,
             passes,
+            order,
             data_dir,
             device,
         } => bench::graph_tern_probe(
@@ -530,6 +539,7 @@ fn main() -> Result<()> {
             warmup,
             steps,
             passes,
+            order,
             device.as_deref(),
         ),
         Command::BenchMemory { backend, variant } => bench::memory_probe(&backend, &variant),
