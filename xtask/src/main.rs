@@ -20,6 +20,7 @@ mod registry;
 mod report;
 mod reproduce;
 mod run;
+mod status;
 mod sweep;
 mod viz;
 
@@ -223,6 +224,14 @@ enum Command {
     Plot {
         #[command(subcommand)]
         what: PlotCommand,
+    },
+    /// Where every run directory under a folder stands (finished or not): epochs checkpointed
+    /// of the config's maximum, best and last validation loss, wall time per epoch across
+    /// sessions, hours left
+    Status {
+        /// The folder searched for run directories (any holding a config.ron).
+        #[arg(default_value = "runs")]
+        dir: PathBuf,
     },
 }
 
@@ -643,6 +652,13 @@ fn main() -> Result<()> {
         } => {
             let out = plot::curves(&run_dir, out)?;
             println!("wrote {}", out.display());
+            Ok(())
+        }
+        Command::Status { dir } => {
+            let n = status::write_status(&dir, &mut std::io::stdout().lock())?;
+            if n == 0 {
+                println!("no run directories (a config.ron) under {}", dir.display());
+            }
             Ok(())
         }
     }

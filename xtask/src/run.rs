@@ -30,7 +30,9 @@ pub struct TrainSummary {
     pub test: Option<EvalJson>,
     /// Wall time of training and evaluation in this process (s).
     pub wall_s: f64,
-    /// Mean wall time of one epoch in this process (s).
+    /// Mean wall time of one epoch (s), training and validation: over the epochs of
+    /// `epoch-times.csv` (every process that trained the run, across resumes), else over this
+    /// process's epochs.
     #[serde(default)]
     pub epoch_s: f64,
     /// Where the scenes came from (e.g. `eth-ucy/zara1`, `socialvae-rebound`).
@@ -135,6 +137,96 @@ pub fn train(a: TrainArgs<'_>) -> Result<TrainSummary> {
     })
 }
 
+/// One line of `<run dir>/epoch-times.csv`: the wall time of one epoch, training and
+/// validation, as the process that trained it measured it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EpochTime {
+    /// 1-based epoch.
+    pub epoch: usize,
+    /// Seconds since the previous epoch ended in this process (or since the process began
+    /// training, for its first epoch).
+    pub seconds: f64,
+    /// The first epoch of its process: its time includes the start-up (data, checkpoint).
+    pub first_in_process: bool,
+}
+
+const EPOCH_TIMES: &str = "epoch-times.csv";
+
+/// Appends one line to `epoch-times.csv` per finished epoch. Appending (never rewriting) keeps
+/// earlier sessions' lines; an epoch trained again after an interruption gets a second line,
+/// and the newest wins when read.
+struct EpochTimer {
+    path: PathBuf,
+    last: Instant,
+    first: bool,
+}
+
+impl EpochTimer {
+    fn new(run_dir: &Path) -> Self {
+        Self {
+            path: run_dir.join(EPOCH_TIMES),
+            last: Instant::now(),
+            first: true,
+        }
+    }
+
+    fn epoch_done(&mut self, epoch: usize) {
+        use std::io::Write;
+        let seconds = self.last.elapsed().as_secs_f64();
+        self.last = Instant::now();
+        let unix = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_secs())
+            .unwrap_or(0);
+        let new = !self.path.exists();
+        let line = format!("{epoch},{seconds:.3},{},{unix}\n", u8::from(self.first));
+        self.first = false;
+        let written = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&self.path)
+            .and_then(|mut f| {
+                if new {
+                    f.write_all(b"epoch,seconds,first_in_process,unix_time\n")?;
+                }
+                f.write_all(line.as_bytes())
+            });
+        // A timing line is not worth stopping a training for.
+        if let Err(e) = written {
+            tracing::warn!(path = %self.path.display(), error = %e, "epoch time not written");
+        }
+    }
+}
+
+/// The epoch times of a run directory, one per epoch (the newest line of an epoch wins),
+/// in epoch order; lines that do not parse are skipped.
+pub fn read_epoch_times(run_dir: &Path) -> Vec<EpochTime> {
+    let Ok(text) = std::fs::read_to_string(run_dir.join(EPOCH_TIMES)) else {
+        return Vec::new();
+    };
+    let mut by_epoch = std::collections::BTreeMap::new();
+    for line in text.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        let (Some(e), Some(s), Some(first)) = (f.first(), f.get(1), f.get(2)) else {
+            continue;
+        };
+        let (Ok(epoch), Ok(seconds)) = (e.parse::<usize>(), s.parse::<f64>()) else {
+            continue;
+        };
+        if seconds.is_finite() {
+            by_epoch.insert(
+                epoch,
+                EpochTime {
+                    epoch,
+                    seconds,
+                    first_in_process: *first == "1",
+                },
+            );
+        }
+    }
+    by_epoch.into_values().collect()
+}
+
 fn write_atomic(path: &Path, text: &str) -> Result<()> {
     let tmp = path.with_extension("partial");
     std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
@@ -162,15 +254,16 @@ impl ModelVisitor for TrainVisit<'_> {
             if std::io::stdout().is_terminal() && !a.lines && a.kill_after_epoch.is_none() {
                 None
             } else {
-                let mut r = EpochLogRenderer::new(Box::new(std::io::stdout()), a.label.clone());
-                if let Some(n) = a.kill_after_epoch {
-                    r = r.with_epoch_hook(Box::new(move |epoch| {
-                        if epoch == n {
-                            eprintln!("--kill-after-epoch {n}: exiting now, as a kill would");
+                let kill_after = a.kill_after_epoch;
+                let mut timer = EpochTimer::new(a.run_dir);
+                let r = EpochLogRenderer::new(Box::new(std::io::stdout()), a.label.clone())
+                    .with_epoch_hook(Box::new(move |epoch| {
+                        timer.epoch_done(epoch);
+                        if kill_after == Some(epoch) {
+                            eprintln!("--kill-after-epoch {epoch}: exiting now, as a kill would");
                             std::process::exit(137);
                         }
                     }));
-                }
                 Some(Box::new(r))
             };
         let opts = FitOptions {
@@ -213,6 +306,15 @@ impl ModelVisitor for TrainVisit<'_> {
             Err(e) => return Err(e).with_context(|| format!("training {}", a.label)),
         };
         let epochs_here = report.last_epoch.saturating_sub(first_epoch).max(1);
+        let timed: Vec<EpochTime> = read_epoch_times(a.run_dir)
+            .into_iter()
+            .filter(|t| t.epoch <= report.last_epoch)
+            .collect();
+        let epoch_s = if timed.is_empty() {
+            train_s / epochs_here as f64
+        } else {
+            timed.iter().map(|t| t.seconds).sum::<f64>() / timed.len() as f64
+        };
         let req = eval_request::<M>(exp, training.seed);
         let test = M::evaluate(&best, &data.test, &req, a.device)?.named(
             M::NAME,
@@ -224,7 +326,7 @@ impl ModelVisitor for TrainVisit<'_> {
             diverged: None,
             test: Some(test.clone()),
             wall_s: start.elapsed().as_secs_f64(),
-            epoch_s: train_s / epochs_here as f64,
+            epoch_s,
             data: source,
         };
         write_atomic(
@@ -578,6 +680,49 @@ pub(crate) mod test_runs {
             kill_after_epoch: None,
         })
         .unwrap();
+    }
+
+    /// Each epoch leaves a line in `epoch-times.csv`, and the summary's epoch time is their mean.
+    #[test]
+    fn epochs_are_timed_into_the_run_directory() {
+        let device = Device::flex();
+        let tmp = tempfile::tempdir().unwrap();
+        let run = tmp.path().join("run");
+        let text = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/synthetic-gru.ron"),
+        )
+        .unwrap();
+        let mut exp = crate::experiment::parse(&text, "synthetic-gru.ron").unwrap();
+        if let crate::datasource::DataSpec::Synthetic(s) = &mut exp.data {
+            s.train = 16;
+            s.valid = 4;
+            s.test = 4;
+        }
+        exp.training.as_mut().unwrap().epochs = 2;
+        let summary = train(TrainArgs {
+            exp: &exp,
+            data_dir: &run,
+            run_dir: &run,
+            resume: false,
+            device: &device,
+            label: "test-run".into(),
+            lines: true,
+            kill_after_epoch: None,
+        })
+        .unwrap();
+        let times = read_epoch_times(&run);
+        assert_eq!(times.iter().map(|t| t.epoch).collect::<Vec<_>>(), [1, 2]);
+        assert_eq!(
+            times.iter().map(|t| t.first_in_process).collect::<Vec<_>>(),
+            [true, false]
+        );
+        assert!(times.iter().all(|t| t.seconds > 0.0), "{times:?}");
+        let mean = (times[0].seconds + times[1].seconds) / 2.0;
+        assert!(
+            (summary.epoch_s - mean).abs() < 1e-9,
+            "{} vs {mean}",
+            summary.epoch_s
+        );
     }
 
     /// A run directory with results of one config is never trained over with another.
