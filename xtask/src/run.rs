@@ -658,17 +658,24 @@ pub(crate) mod test_runs {
 
     /// A one-epoch run of the synthetic GRU config (32 training scenes), in `dir`.
     pub(crate) fn tiny_run(dir: &Path, device: &Device) {
+        tiny_train(dir, device, "synthetic-gru-sswnp.ron", 1);
+    }
+
+    /// `epochs` epochs of a synthetic config of `configs/` on 32 training scenes, in `dir`.
+    fn tiny_train(dir: &Path, device: &Device, config: &str, epochs: usize) -> TrainSummary {
         let text = std::fs::read_to_string(
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/synthetic-gru-sswnp.ron"),
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../configs")
+                .join(config),
         )
         .unwrap();
-        let mut exp = crate::experiment::parse(&text, "synthetic-gru-sswnp.ron").unwrap();
+        let mut exp = crate::experiment::parse(&text, config).unwrap();
         if let crate::datasource::DataSpec::Synthetic(s) = &mut exp.data {
             s.train = 32;
             s.valid = 8;
             s.test = 6;
         }
-        exp.training.as_mut().unwrap().epochs = 1;
+        exp.training.as_mut().unwrap().epochs = epochs;
         train(TrainArgs {
             exp: &exp,
             data_dir: dir,
@@ -679,7 +686,7 @@ pub(crate) mod test_runs {
             lines: true,
             kill_after_epoch: None,
         })
-        .unwrap();
+        .unwrap()
     }
 
     /// Each epoch leaves a line in `epoch-times.csv`, and the summary's epoch time is their mean.
@@ -688,28 +695,7 @@ pub(crate) mod test_runs {
         let device = Device::flex();
         let tmp = tempfile::tempdir().unwrap();
         let run = tmp.path().join("run");
-        let text = std::fs::read_to_string(
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/synthetic-gru.ron"),
-        )
-        .unwrap();
-        let mut exp = crate::experiment::parse(&text, "synthetic-gru.ron").unwrap();
-        if let crate::datasource::DataSpec::Synthetic(s) = &mut exp.data {
-            s.train = 16;
-            s.valid = 4;
-            s.test = 4;
-        }
-        exp.training.as_mut().unwrap().epochs = 2;
-        let summary = train(TrainArgs {
-            exp: &exp,
-            data_dir: &run,
-            run_dir: &run,
-            resume: false,
-            device: &device,
-            label: "test-run".into(),
-            lines: true,
-            kill_after_epoch: None,
-        })
-        .unwrap();
+        let summary = tiny_train(&run, &device, "synthetic-gru.ron", 2);
         let times = read_epoch_times(&run);
         assert_eq!(times.iter().map(|t| t.epoch).collect::<Vec<_>>(), [1, 2]);
         assert_eq!(
