@@ -655,7 +655,16 @@ fn main() -> Result<()> {
             Ok(())
         }
         Command::Status { dir } => {
-            let n = status::write_status(&dir, &mut std::io::stdout().lock())?;
+            let n = match status::write_status(&dir, &mut std::io::stdout().lock()) {
+                // `xtask status | head` closes the pipe early: the reader has what it wanted.
+                Err(e)
+                    if e.downcast_ref::<std::io::Error>()
+                        .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe) =>
+                {
+                    return Ok(());
+                }
+                r => r?,
+            };
             if n == 0 {
                 println!("no run directories (a config.ron) under {}", dir.display());
             }
