@@ -691,7 +691,8 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
         DataSpec::Trajnet(t) => Some(t.describe()),
         _ => None,
     };
-    // (runs, seconds) of every finished run of the table, whenever it was trained.
+    // (runs, seconds) of every finished run of the table, whenever it was trained; the seconds are
+    // those of each run's last process (`wall_s`), not of the processes it resumed from.
     let runs_wall = t
         .splits
         .iter()
@@ -746,7 +747,7 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
     }
     writeln!(
         md,
-        "- written at commit {} by `cargo xtask reproduce {}{}{}{} --models {model}` (training and test evaluation of the {} runs below: {:.0} s in all, from their summaries; this invocation: {wall:.0} s); every run directory is under `{}`",
+        "- written at commit {} by `cargo xtask reproduce {}{}{}{} --models {model}` (the processes that finished the {} runs below: {:.0} s of training and test evaluation in all; a resumed run counts only its last process, its s/epoch every epoch; this invocation: {wall:.0} s); every run directory is under `{}`",
         commit(),
         t.name,
         profile_flags(&a.profile),
