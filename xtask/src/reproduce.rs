@@ -818,6 +818,14 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
                 .collect::<Vec<_>>()
                 .join(",")
         };
+        // A variant with no finished run reads "–" in the table, as its other cells do.
+        let epochs_md = |v: &[usize]| {
+            if v.is_empty() {
+                "–".to_string()
+            } else {
+                join(v)
+            }
+        };
         let ep = |c: &Cell| {
             if c.epoch_s.is_empty() {
                 "–".to_string()
@@ -851,10 +859,10 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
             pct(&s.fde, &b.fde),
             fmt_diff(&da),
             fmt_diff(&df),
-            join(&b.best_epochs),
-            join(&s.best_epochs),
-            join(&b.last_epochs),
-            join(&s.last_epochs),
+            epochs_md(&b.best_epochs),
+            epochs_md(&s.best_epochs),
+            epochs_md(&b.last_epochs),
+            epochs_md(&s.last_epochs),
             ep(&b),
             ep(&s),
         )?;
