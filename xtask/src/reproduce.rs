@@ -747,10 +747,17 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
     }
     writeln!(
         md,
-        "- written at commit {} by `cargo xtask reproduce {}{}{}{} --models {model}` (the processes that finished the {} runs below: {:.0} s of training and test evaluation in all; a resumed run counts only its last process, its s/epoch every epoch; this invocation: {wall:.0} s); every run directory is under `{}`",
+        "- written at commit {} by `cargo xtask reproduce {}{}{}{}{} --models {model}` (the processes that finished the {} runs below: {:.0} s of training and test evaluation in all; a resumed run counts only its last process, its s/epoch every epoch; this invocation: {wall:.0} s); every run directory is under `{}`",
         commit(),
         t.name,
         profile_flags(&a.profile),
+        // The table holds every finished run of its splits; the flag names what this
+        // invocation trained.
+        if a.splits.len() == t.splits.len() {
+            String::new()
+        } else {
+            format!(" --splits {}", a.splits.join(","))
+        },
         match a.seeds.as_slice() {
             [0] => String::new(),
             s => format!(" --seeds {}", s.len()),
