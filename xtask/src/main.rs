@@ -22,6 +22,7 @@ mod reproduce;
 mod run;
 mod status;
 mod sweep;
+mod views;
 mod viz;
 
 use std::path::PathBuf;
@@ -153,6 +154,9 @@ enum Command {
     /// Graph-TERN: the two anchorings of SSWNP's noisy view, a short run each from the same
     /// start, scored on validation windows.
     GraphTernAnchor(anchor::AnchorRun),
+    /// Graph-TERN: the training loss of the clean and the noisy view of the same windows, with
+    /// the same weights and random draws, split into its two terms.
+    GraphTernViews(views::ViewsRun),
     /// Graph-TERN on two devices (e.g. wgpu against flex) from the same weights, windows and
     /// random draws: trajectories, losses and gradients compared, and the time of each.
     DeviceCheck(device_check::DeviceCheck),
@@ -532,6 +536,7 @@ fn main() -> Result<()> {
                 .or_else(|| Some(anchor::default_checkpoints()));
             anchor::run(&a)
         }
+        Command::GraphTernViews(a) => views::run(&a),
         Command::BenchGraphTern {
             variant,
             windows,

@@ -518,6 +518,8 @@ pub struct GraphTernLoss {
     pub m_loss: Tensor<1>,
     /// Per-window `r_loss_w + m_loss_w`, packed window order, `[W]`.
     pub per_window: Tensor<1>,
+    /// Per-window `r_loss_w`, packed window order, `[W]`.
+    pub r_per_window: Tensor<1>,
 }
 
 impl GraphTern {
@@ -586,6 +588,7 @@ impl GraphTern {
             .mask_fill(none_left, f32::NAN);
         GraphTernLoss {
             total,
+            r_per_window: r.clone(),
             r_loss: r.mask_fill(bad.clone(), 0.0).sum(),
             m_loss: m.mask_fill(bad, 0.0).sum(),
             per_window,
