@@ -254,6 +254,10 @@ struct EvalCmd {
     /// With --checkpoint: the ETH-UCY split (eth, hotel, univ, zara1, zara2).
     #[arg(long, requires = "checkpoint")]
     split: Option<String>,
+    /// With --run-dir: the checkpoint after this epoch (`checkpoint/model-N.bpk`) instead of the
+    /// selected `best.bpk` (also for --compare), to compare runs at the same epoch.
+    #[arg(long, requires = "run_dir")]
+    epoch: Option<usize>,
     /// The part evaluated: train, valid or test.
     #[arg(long, default_value = "test")]
     part: String,
@@ -440,8 +444,12 @@ fn main() -> Result<()> {
         }
         Command::Eval(e) => {
             let (_, device) = device::resolve(e.common.device.as_deref())?;
+            let at_epoch = |dir: PathBuf| match e.epoch {
+                Some(epoch) => run::EvalSource::RunEpoch { dir, epoch },
+                None => run::EvalSource::Run(dir),
+            };
             let source = match (e.run_dir.clone(), e.checkpoint) {
-                (Some(dir), None) => run::EvalSource::Run(dir),
+                (Some(dir), None) => at_epoch(dir),
                 (None, Some(checkpoint)) => run::EvalSource::Checkpoint {
                     model: e.model.expect("clap requires --model"),
                     checkpoint,
@@ -470,7 +478,7 @@ fn main() -> Result<()> {
             let mut results = vec![run::eval(&args, &device)?];
             if let Some(other) = &e.compare {
                 let b = run::EvalArgs {
-                    source: run::EvalSource::Run(other.clone()),
+                    source: at_epoch(other.clone()),
                     save_predictions: None,
                     ..args
                 };

@@ -375,6 +375,8 @@ const DECODE_LABEL: &str = "decode (the core's i.i.d. samples of Predictor::deco
 pub enum EvalSource {
     /// A run directory written by `train` (its `config.ron` and `best.bpk`).
     Run(PathBuf),
+    /// A run directory's checkpoint after `epoch` (`checkpoint/model-<epoch>.bpk`).
+    RunEpoch { dir: PathBuf, epoch: usize },
     /// Official weights of a registered model on a data split.
     Checkpoint {
         model: String,
@@ -406,6 +408,19 @@ pub fn eval(a: &EvalArgs, device: &Device) -> Result<Vec<EvalJson>> {
             }
             let sswnp = exp.sswnp_config()?;
             (exp.model, exp.data, best, false, sswnp)
+        }
+        EvalSource::RunEpoch { dir, epoch } => {
+            let exp = crate::experiment::load(&dir.join("config.ron"))?;
+            let weights = dir.join(format!("checkpoint/model-{epoch}.bpk"));
+            if !weights.exists() {
+                let kept = sswnp::train::complete_checkpoint_epochs(dir);
+                bail!(
+                    "{}: no checkpoint after epoch {epoch}; the run keeps epochs {kept:?}",
+                    weights.display()
+                );
+            }
+            let sswnp = exp.sswnp_config()?;
+            (exp.model, exp.data, weights, false, sswnp)
         }
         EvalSource::Checkpoint {
             model,
@@ -687,6 +702,44 @@ pub(crate) mod test_runs {
             kill_after_epoch: None,
         })
         .unwrap()
+    }
+
+    /// `eval --epoch N` reads `checkpoint/model-N.bpk`; an epoch the run does not keep is an
+    /// error naming the file and the epochs kept.
+    #[test]
+    fn a_run_is_evaluated_at_a_kept_epoch_and_refused_at_another() {
+        let device = Device::flex();
+        let tmp = tempfile::tempdir().unwrap();
+        let run = tmp.path().join("run");
+        let summary = tiny_train(&run, &device, "synthetic-gru.ron", 2);
+        let args = |source| EvalArgs {
+            source,
+            part: "test".into(),
+            req: EvalRequest::default(),
+            test_noise: vec![0.0],
+            save_predictions: None,
+            data_dir: run.clone(),
+        };
+        let at = |epoch| {
+            eval(
+                &args(EvalSource::RunEpoch {
+                    dir: run.clone(),
+                    epoch,
+                }),
+                &device,
+            )
+        };
+        let best = eval(&args(EvalSource::Run(run.clone())), &device).unwrap();
+        let best_epoch = summary.fit.unwrap().best_epoch;
+        let (e1, e2) = (at(1).unwrap(), at(2).unwrap());
+        assert_ne!(e1[0].min_ade, e2[0].min_ade, "two epochs, two models");
+        let same = if best_epoch == 1 { &e1 } else { &e2 };
+        assert_eq!(same[0].min_ade, best[0].min_ade);
+        let msg = format!("{:#}", at(7).unwrap_err());
+        assert!(
+            msg.contains("model-7.bpk") && msg.contains("[1, 2]"),
+            "{msg}"
+        );
     }
 
     /// Each epoch leaves a line in `epoch-times.csv`, and the summary's epoch time is their mean.
