@@ -400,25 +400,28 @@ pub struct EvalArgs {
 /// `eval`: one result per test-noise level.
 pub fn eval(a: &EvalArgs, device: &Device) -> Result<Vec<EvalJson>> {
     let (model_spec, exp_data, weights, official, sswnp) = match &a.source {
-        EvalSource::Run(dir) => {
+        EvalSource::Run(dir) | EvalSource::RunEpoch { dir, .. } => {
             let exp = crate::experiment::load(&dir.join("config.ron"))?;
-            let best = dir.join("best.bpk");
-            if !best.exists() {
-                bail!("{}: no best.bpk; has the run finished?", best.display());
-            }
-            let sswnp = exp.sswnp_config()?;
-            (exp.model, exp.data, best, false, sswnp)
-        }
-        EvalSource::RunEpoch { dir, epoch } => {
-            let exp = crate::experiment::load(&dir.join("config.ron"))?;
-            let weights = dir.join(format!("checkpoint/model-{epoch}.bpk"));
-            if !weights.exists() {
-                let kept = sswnp::train::complete_checkpoint_epochs(dir);
-                bail!(
-                    "{}: no checkpoint after epoch {epoch}; the run keeps epochs {kept:?}",
-                    weights.display()
-                );
-            }
+            let weights = match &a.source {
+                EvalSource::RunEpoch { epoch, .. } => {
+                    let w = dir.join(format!("checkpoint/model-{epoch}.bpk"));
+                    if !w.exists() {
+                        let kept = sswnp::train::complete_checkpoint_epochs(dir);
+                        bail!(
+                            "{}: no checkpoint after epoch {epoch}; the run keeps epochs {kept:?}",
+                            w.display()
+                        );
+                    }
+                    w
+                }
+                _ => {
+                    let best = dir.join("best.bpk");
+                    if !best.exists() {
+                        bail!("{}: no best.bpk; has the run finished?", best.display());
+                    }
+                    best
+                }
+            };
             let sswnp = exp.sswnp_config()?;
             (exp.model, exp.data, weights, false, sswnp)
         }
