@@ -707,14 +707,20 @@ pub(crate) mod test_runs {
         .unwrap()
     }
 
-    /// `eval --epoch N` reads `checkpoint/model-N.bpk`; an epoch the run does not keep is an
-    /// error naming the file and the epochs kept.
-    #[test]
-    fn a_run_is_evaluated_at_a_kept_epoch_and_refused_at_another() {
+    /// Two epochs of the synthetic GRU in a temporary directory (kept alive by the guard).
+    fn two_epoch_run() -> (Device, tempfile::TempDir, PathBuf, TrainSummary) {
         let device = Device::flex();
         let tmp = tempfile::tempdir().unwrap();
         let run = tmp.path().join("run");
         let summary = tiny_train(&run, &device, "synthetic-gru.ron", 2);
+        (device, tmp, run, summary)
+    }
+
+    /// `eval --epoch N` reads `checkpoint/model-N.bpk`; an epoch the run does not keep is an
+    /// error naming the file and the epochs kept.
+    #[test]
+    fn a_run_is_evaluated_at_a_kept_epoch_and_refused_at_another() {
+        let (device, _tmp, run, summary) = two_epoch_run();
         let args = |source| EvalArgs {
             source,
             part: "test".into(),
@@ -748,10 +754,7 @@ pub(crate) mod test_runs {
     /// Each epoch leaves a line in `epoch-times.csv`, and the summary's epoch time is their mean.
     #[test]
     fn epochs_are_timed_into_the_run_directory() {
-        let device = Device::flex();
-        let tmp = tempfile::tempdir().unwrap();
-        let run = tmp.path().join("run");
-        let summary = tiny_train(&run, &device, "synthetic-gru.ron", 2);
+        let (_, _tmp, run, summary) = two_epoch_run();
         let times = read_epoch_times(&run);
         assert_eq!(times.iter().map(|t| t.epoch).collect::<Vec<_>>(), [1, 2]);
         assert_eq!(
