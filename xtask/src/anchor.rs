@@ -18,7 +18,7 @@ use sswnp::{SceneBatcher, SswnpConfig};
 use sswnp_baselines::graph_tern::{self, GraphTernConfig, NoisyAnchor};
 use sswnp_datasets::eth_ucy::{EthSplit, EthUcyConfig, Part, load_part};
 
-use crate::bench::evenly_spaced;
+use crate::bench::evenly_picked;
 
 /// Settings of the comparison.
 #[derive(clap::Args)]
@@ -53,10 +53,7 @@ pub fn run(a: &AnchorRun) -> Result<()> {
     let cfg = EthUcyConfig::default();
     let pick = |part: Part, n: usize| -> Result<Vec<sswnp::Scene>> {
         let all = load_part(&a.data_dir, split, part, &cfg)?.scenes;
-        Ok(evenly_spaced(all.len(), n)
-            .into_iter()
-            .map(|i| all[i].clone())
-            .collect())
+        Ok(evenly_picked(&all, n))
     };
     let train = pick(Part::Train, a.train_windows)?;
     let valid = pick(Part::Val, a.valid_windows)?;

@@ -163,6 +163,14 @@ pub fn evenly_spaced(len: usize, n: usize) -> Vec<usize> {
     (0..n).map(|i| i * len / n).collect()
 }
 
+/// The items at [`evenly_spaced`] indices: `n` of `all` drawn evenly (all when `n >= len`).
+pub fn evenly_picked<T: Clone>(all: &[T], n: usize) -> Vec<T> {
+    evenly_spaced(all.len(), n)
+        .into_iter()
+        .map(|i| all[i].clone())
+        .collect()
+}
+
 /// What one Graph-TERN probe process measured (one JSON line on stdout).
 #[derive(serde::Serialize, serde::Deserialize, Debug)]
 pub struct GraphTernProbe {
@@ -286,10 +294,7 @@ pub fn graph_tern_probe(
     )
     .with_context(|| format!("eth training windows under {}", data_dir.display()))?;
     let all = part.scenes;
-    let mut picked: Vec<_> = evenly_spaced(all.len(), windows)
-        .into_iter()
-        .map(|i| all[i].clone())
-        .collect();
+    let mut picked = evenly_picked(&all, windows);
     if order == PassOrder::Shuffled {
         picked = permutation(picked.len(), 0)
             .into_iter()

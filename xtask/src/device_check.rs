@@ -26,7 +26,7 @@ use sswnp_baselines::graph_tern::eval::{PackedScenes, min_ade_fde, sample_trajec
 use sswnp_baselines::graph_tern::{EvalConfig, GraphTern, GraphTernConfig, Protocol};
 use sswnp_datasets::eth_ucy::{EthSplit, EthUcyConfig, Part, load_part};
 
-use crate::bench::evenly_spaced;
+use crate::bench::evenly_picked;
 
 /// Flags of `device-check`.
 #[derive(clap::Args)]
@@ -74,7 +74,7 @@ struct Computed {
     train_s: f64,
 }
 
-fn floats<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>> {
+pub(crate) fn floats<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>> {
     t.into_data()
         .convert::<f32>()
         .try_into_vec()
@@ -215,10 +215,7 @@ pub fn run(a: DeviceCheck) -> Result<()> {
         &EthUcyConfig::default(),
     )
     .with_context(|| format!("eth test windows under {}", a.data_dir.display()))?;
-    let scenes: Vec<_> = evenly_spaced(part.scenes.len(), a.windows)
-        .into_iter()
-        .map(|i| part.scenes[i].clone())
-        .collect();
+    let scenes = evenly_picked(&part.scenes, a.windows);
     let peds: usize = scenes.iter().map(|s| s.agents).sum();
     let reference = compute(&a, &a.against, &scenes)?;
     let tested = compute(&a, &a.device, &scenes)?;

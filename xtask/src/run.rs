@@ -397,33 +397,37 @@ pub struct EvalArgs {
     pub data_dir: PathBuf,
 }
 
+/// A run directory's weights: its `best.bpk`, or the checkpoint after `epoch`.
+fn run_weights(dir: &Path, epoch: Option<usize>) -> Result<PathBuf> {
+    let Some(epoch) = epoch else {
+        let best = dir.join("best.bpk");
+        if !best.exists() {
+            bail!("{}: no best.bpk; has the run finished?", best.display());
+        }
+        return Ok(best);
+    };
+    let w = dir.join(format!("checkpoint/model-{epoch}.bpk"));
+    if !w.exists() {
+        let kept = sswnp::train::complete_checkpoint_epochs(dir);
+        bail!(
+            "{}: no checkpoint after epoch {epoch}; the run keeps epochs {kept:?}",
+            w.display()
+        );
+    }
+    Ok(w)
+}
+
 /// `eval`: one result per test-noise level.
 pub fn eval(a: &EvalArgs, device: &Device) -> Result<Vec<EvalJson>> {
     let (model_spec, exp_data, weights, official, sswnp) = match &a.source {
         EvalSource::Run(dir) | EvalSource::RunEpoch { dir, .. } => {
             let exp = crate::experiment::load(&dir.join("config.ron"))?;
-            let weights = match &a.source {
-                EvalSource::RunEpoch { epoch, .. } => {
-                    let w = dir.join(format!("checkpoint/model-{epoch}.bpk"));
-                    if !w.exists() {
-                        let kept = sswnp::train::complete_checkpoint_epochs(dir);
-                        bail!(
-                            "{}: no checkpoint after epoch {epoch}; the run keeps epochs {kept:?}",
-                            w.display()
-                        );
-                    }
-                    w
-                }
-                _ => {
-                    let best = dir.join("best.bpk");
-                    if !best.exists() {
-                        bail!("{}: no best.bpk; has the run finished?", best.display());
-                    }
-                    best
-                }
+            let epoch = match &a.source {
+                EvalSource::RunEpoch { epoch, .. } => Some(*epoch),
+                _ => None,
             };
             let sswnp = exp.sswnp_config()?;
-            (exp.model, exp.data, weights, false, sswnp)
+            (exp.model, exp.data, run_weights(dir, epoch)?, false, sswnp)
         }
         EvalSource::Checkpoint {
             model,

@@ -24,7 +24,8 @@ use sswnp_baselines::graph_tern::eval::PackedScenes;
 use sswnp_baselines::graph_tern::{GraphTern, GraphTernConfig, PackedObs};
 use sswnp_datasets::eth_ucy::{EthSplit, EthUcyConfig, Part, load_part};
 
-use crate::bench::evenly_spaced;
+use crate::bench::evenly_picked;
+use crate::device_check::floats;
 
 /// Flags of `graph-tern-views`.
 #[derive(clap::Args)]
@@ -112,13 +113,6 @@ fn standing_pedestrians(s: &sswnp::Scene) -> usize {
         .chunks(s.t_obs.max(1))
         .filter(|track| track.windows(2).all(|p| p[0] == p[1]))
         .count()
-}
-
-fn floats(t: Tensor<1>) -> Result<Vec<f32>> {
-    t.into_data()
-        .convert::<f32>()
-        .try_into_vec()
-        .map_err(|e| anyhow::anyhow!("reading a tensor back: {e:?}"))
 }
 
 /// Paired differences noisy − clean of one term.
@@ -232,10 +226,7 @@ pub fn run(a: &ViewsRun) -> Result<()> {
             )
         })?
         .scenes;
-    let scenes: Vec<_> = evenly_spaced(all.len(), a.windows)
-        .into_iter()
-        .map(|i| all[i].clone())
-        .collect();
+    let scenes = evenly_picked(&all, a.windows);
     let t_obs = scenes.first().context("no windows")?.t_obs;
     let device = Device::flex();
     device.seed(a.seed);
