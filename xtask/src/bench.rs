@@ -209,6 +209,17 @@ pub struct GraphTernProbe {
     pub size_groups: f64,
 }
 
+impl GraphTernProbe {
+    /// Adds another process's timed steps of the same configuration (a later round); the peak
+    /// is the larger of the two processes'.
+    fn pool(&mut self, other: GraphTernProbe) {
+        self.step_ms.extend(other.step_ms);
+        self.step_cpu_ms.extend(other.step_cpu_ms);
+        self.rss_before_mib = self.rss_before_mib.max(other.rss_before_mib);
+        self.rss_peak_mib = self.rss_peak_mib.max(other.rss_peak_mib);
+    }
+}
+
 fn one() -> usize {
     1
 }
@@ -393,12 +404,64 @@ fn median(v: &[f64]) -> f64 {
     }
 }
 
-/// Runs the Graph-TERN probe for B and B+SSWNP (fresh processes) and prints the table.
+/// One fresh `bench-graph-tern` process: one variant, `passes` passes per step.
+#[allow(clippy::too_many_arguments)]
+fn probe_process(
+    data_dir: &Path,
+    device_name: &str,
+    variant: &str,
+    windows: usize,
+    passes: usize,
+    order: PassOrder,
+    warmup: usize,
+    steps: usize,
+) -> Result<GraphTernProbe> {
+    let out = Command::new(std::env::current_exe()?)
+        .args(["bench-graph-tern", "--variant", variant])
+        .args(["--device", device_name])
+        .args(["--windows", &windows.to_string()])
+        .args(["--passes", &passes.to_string()])
+        .args(["--order", order.name()])
+        .args([
+            "--warmup",
+            &warmup.to_string(),
+            "--steps",
+            &steps.to_string(),
+        ])
+        .arg("--data-dir")
+        .arg(data_dir)
+        .output()?;
+    if !out.status.success() {
+        bail!(
+            "graph-tern probe failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let line = String::from_utf8_lossy(&out.stdout);
+    serde_json::from_str(line.trim())
+        .with_context(|| format!("reading the probe's output {line:?}"))
+}
+
+/// The variants' order in round `round`: B first in even rounds, B+SSWNP first in odd ones, so
+/// that a drift of the machine's speed over the rounds (ABBA) does not bias their ratio.
+fn round_order(round: usize) -> [&'static str; 2] {
+    if round % 2 == 0 {
+        ["B", "B+SSWNP"]
+    } else {
+        ["B+SSWNP", "B"]
+    }
+}
+
+/// Runs the Graph-TERN probe for B and B+SSWNP (fresh processes, `rounds` of each, alternating
+/// which goes first) and prints the table: each row pools its variant's timed steps of all
+/// rounds; the B+SSWNP / B ratio of each round (its two processes back to back) is listed too.
+#[allow(clippy::too_many_arguments)]
 pub fn run_graph_tern(
     data_dir: &Path,
     windows: usize,
     warmup: usize,
     steps: usize,
+    rounds: usize,
     passes: &[usize],
     order: PassOrder,
     device: Option<&str>,
@@ -406,43 +469,47 @@ pub fn run_graph_tern(
     if passes.is_empty() {
         bail!("--graph-tern-passes: give at least one pass count");
     }
-    let exe = std::env::current_exe()?;
+    if rounds == 0 {
+        bail!("--graph-tern-rounds: expected at least 1");
+    }
     let (device_name, _) = crate::device::resolve(device)?;
-    let mut rows = Vec::new();
-    for (&n, variant) in passes.iter().flat_map(|n| ["B", "B+SSWNP"].map(|v| (n, v))) {
-        let out = Command::new(&exe)
-            .args(["bench-graph-tern", "--variant", variant])
-            .args(["--device", &device_name])
-            .args(["--windows", &windows.to_string()])
-            .args(["--passes", &n.to_string()])
-            .args(["--order", order.name()])
-            .args([
-                "--warmup",
-                &warmup.to_string(),
-                "--steps",
-                &steps.to_string(),
-            ])
-            .arg("--data-dir")
-            .arg(data_dir)
-            .output()?;
-        if !out.status.success() {
-            bail!(
-                "graph-tern probe failed: {}",
-                String::from_utf8_lossy(&out.stderr)
-            );
+    let mut rows: Vec<GraphTernProbe> = Vec::new();
+    let mut round_ratios: Vec<(usize, Vec<f64>)> = Vec::new();
+    for &n in passes {
+        let mut ratios = Vec::new();
+        for round in 0..rounds {
+            let mut ms = [f64::NAN; 2];
+            for variant in round_order(round) {
+                let p = probe_process(
+                    data_dir,
+                    &device_name,
+                    variant,
+                    windows,
+                    n,
+                    order,
+                    warmup,
+                    steps,
+                )?;
+                ms[usize::from(variant != "B")] = median(&p.step_ms);
+                match rows
+                    .iter_mut()
+                    .find(|r| r.variant == p.variant && r.passes == p.passes)
+                {
+                    Some(row) => row.pool(p),
+                    None => rows.push(p),
+                }
+            }
+            ratios.push(ms[1] / ms[0]);
         }
-        let line = String::from_utf8_lossy(&out.stdout);
-        let probe: GraphTernProbe = serde_json::from_str(line.trim())
-            .with_context(|| format!("reading the probe's output {line:?}"))?;
-        rows.push(probe);
+        round_ratios.push((n, ratios));
     }
     let p0 = &rows[0];
     println!(
         "\n== Graph-TERN train step (augment, forward, backward, SGD), eth training part: {} windows \
          drawn evenly of {}, {} pedestrians (max {} per window), packed in `passes` batches of \
          {} windows, gradients summed, one SGD step; median of {} \
-         step(s) after {} warm-up; device {}, {} CPU thread(s) available; figures under the \
-         machine's load ==",
+         step(s) after {} warm-up in each of {} fresh process(es) per variant; device {}, {} CPU \
+         thread(s) available; figures under the machine's load ==",
         p0.windows,
         p0.train_windows,
         p0.pedestrians,
@@ -453,6 +520,7 @@ pub fn run_graph_tern(
         },
         steps,
         warmup,
+        rounds,
         device_name,
         std::thread::available_parallelism().map_or(1, |n| n.get()),
     );
@@ -502,6 +570,15 @@ pub fn run_graph_tern(
          sizes/pass: distinct window sizes in a pass, the packed layout's groups)",
         p0.train_pedestrians, p0.train_windows
     );
+    for (n, ratios) in &round_ratios {
+        let listed: Vec<String> = ratios.iter().map(|r| format!("{r:.3}")).collect();
+        println!(
+            "B+SSWNP / B, {n} pass(es), per round (each round's two processes back to back, \
+             alternating which runs first): {}; median {:.3}",
+            listed.join(", "),
+            median(ratios)
+        );
+    }
     println!("(split estimates: {} pass(es) per step)", passes[0]);
     print_split_estimates(data_dir, &rows[..2])?;
     Ok(())
@@ -654,5 +731,37 @@ mod tests {
         let chunks = vec![vec![3, 3, 4], vec![5, 5, 5], vec![1, 2, 3]];
         assert_eq!(mean_distinct(&chunks), (2.0 + 1.0 + 3.0) / 3.0);
         assert!(mean_distinct(&[]).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rounds_alternate_which_variant_runs_first() {
+        assert_eq!(round_order(0), ["B", "B+SSWNP"]);
+        assert_eq!(round_order(1), ["B+SSWNP", "B"]);
+        assert_eq!(round_order(2), round_order(0));
+    }
+
+    #[test]
+    fn pooling_keeps_every_step_and_the_larger_peak() {
+        let probe = |ms: f64, peak: f64| GraphTernProbe {
+            variant: "B".into(),
+            windows: 4,
+            passes: 1,
+            pedestrians: 9,
+            max_per_window: 3,
+            train_windows: 10,
+            train_pedestrians: 30,
+            step_ms: vec![ms, ms + 1.0],
+            step_cpu_ms: vec![2.0 * ms],
+            rss_before_mib: 1.0,
+            rss_peak_mib: peak,
+            order: "shuffled".into(),
+            size_groups: 2.0,
+        };
+        let mut a = probe(10.0, 500.0);
+        a.pool(probe(20.0, 400.0));
+        assert_eq!(a.step_ms, vec![10.0, 11.0, 20.0, 21.0]);
+        assert_eq!(a.step_cpu_ms, vec![20.0, 40.0]);
+        assert_eq!(a.rss_peak_mib, 500.0);
+        assert_eq!(median(&a.step_ms), 15.5);
     }
 }

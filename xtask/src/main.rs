@@ -114,6 +114,10 @@ enum Command {
         /// Graph-TERN: timed steps (the median is reported).
         #[arg(long, default_value_t = 2)]
         graph_tern_steps: usize,
+        /// Graph-TERN: rounds of one B and one B+SSWNP process each, alternating which runs
+        /// first; each round's ratio is printed, the rows pool every round's steps.
+        #[arg(long, default_value_t = 1)]
+        graph_tern_rounds: usize,
         /// Graph-TERN: backward passes per step, comma-separated, one table row each: the
         /// windows split into that many consecutive groups whose gradients are summed (as
         /// `grad_accumulation`), so a pass holds fewer windows' graphs. 8 is what training
@@ -514,6 +518,7 @@ fn main() -> Result<()> {
             graph_tern_windows,
             graph_tern_warmup,
             graph_tern_steps,
+            graph_tern_rounds,
             graph_tern_passes,
             graph_tern_order,
             data_dir,
@@ -531,6 +536,7 @@ fn main() -> Result<()> {
                     graph_tern_windows,
                     graph_tern_warmup,
                     graph_tern_steps,
+                    graph_tern_rounds,
                     &graph_tern_passes,
                     graph_tern_order,
                     device.as_deref(),
