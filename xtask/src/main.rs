@@ -283,6 +283,14 @@ struct EvalCmd {
     /// iid protocol: extra horizons in steps, e.g. --horizons 3,5,8.
     #[arg(long, value_delimiter = ',')]
     horizons: Vec<usize>,
+    /// graph-tern's aaai protocol: rounds of K draws per pedestrian, the most spread-out kept
+    /// (default: the paper's 20; 1 keeps the first round, no selection).
+    #[arg(long)]
+    aaai_rounds: Option<usize>,
+    /// graph-tern's aaai protocol: lightest mixture components dropped per control point
+    /// before drawing (default: the paper's 4; 0 keeps all).
+    #[arg(long)]
+    aaai_prune: Option<usize>,
     /// Noisy test environment: std of Gaussian noise (data units) added to the observed past,
     /// seeded; several levels give one row each, e.g. --test-noise 0,0.1,0.2,0.5.
     #[arg(long, value_delimiter = ',', default_value = "0")]
@@ -474,6 +482,8 @@ fn main() -> Result<()> {
                     seed: e.seed,
                     horizons: e.horizons,
                     reduction: e.min_reduction,
+                    aaai_rounds: e.aaai_rounds,
+                    aaai_prune: e.aaai_prune,
                 },
                 test_noise: e.test_noise,
                 save_predictions: e.save_predictions,

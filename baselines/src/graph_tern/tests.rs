@@ -724,3 +724,25 @@ fn a_batch_whose_every_window_is_skipped_has_a_nan_loss_not_zero() {
     assert!(pw.iter().all(|v| !v.is_finite()), "{pw:?}");
     assert!(l.total.into_scalar::<f32>().is_nan());
 }
+
+/// The AAAI sampler with one round (no selection) and no pruning is K i.i.d. draws from the
+/// whole mixtures, drawn in the same order: it must give the `iid` protocol's numbers exactly;
+/// with the paper's settings it must not.
+#[test]
+fn the_aaai_sampler_without_rounds_or_pruning_is_the_iid_sampler() {
+    use super::eval::{EvalConfig, Protocol, evaluate_with};
+    let device = Device::flex();
+    let model = test_model(&device);
+    let scenes = fixture_windows();
+    // Host draws: the device RNG is shared with the tests running beside this one.
+    let run = |cfg: EvalConfig| {
+        let cfg = cfg.with_repeats(2);
+        let r = evaluate_with(&model, &scenes, &cfg, &device, &mut HostDraws::new(3)).unwrap();
+        (r.min_ade, r.min_fde)
+    };
+    let iid = run(EvalConfig::new(Protocol::Iid));
+    let bare = run(EvalConfig::new(Protocol::Aaai).with_rounds(1).with_prune(0));
+    let paper = run(EvalConfig::new(Protocol::Aaai));
+    assert_eq!(bare, iid);
+    assert_ne!(paper, iid);
+}

@@ -78,16 +78,27 @@ impl Model for GraphTernModel {
         let protocol: graph_tern::Protocol = req.protocol.as_deref().unwrap_or("aaai").parse()?;
         req.only_own_protocol(Self::NAME, &protocol.to_string(), true)?;
         let repeats = req.repeats.unwrap_or(Self::REPEATS);
-        let cfg = graph_tern::EvalConfig::new(protocol)
+        let mut cfg = graph_tern::EvalConfig::new(protocol)
             .with_k(req.k)
             .with_repeats(repeats)
             .with_seed(req.seed);
+        cfg.rounds = req.aaai_rounds.unwrap_or(cfg.rounds);
+        cfg.prune = req.aaai_prune.unwrap_or(cfg.prune);
+        // A sampler other than the paper's is named in the table, so its numbers are not
+        // mistaken for the protocol's.
+        let variant = if protocol == graph_tern::Protocol::Aaai
+            && (req.aaai_rounds.is_some() || req.aaai_prune.is_some())
+        {
+            format!(" ({} rounds, prune {})", cfg.rounds, cfg.prune)
+        } else {
+            String::new()
+        };
         let r = graph_tern::evaluate(&model.predictor, scenes, &cfg, device)?;
         Ok(EvalJson {
             model: String::new(),
             dataset: String::new(),
             split: String::new(),
-            protocol: format!("{protocol}, {repeats} repeats"),
+            protocol: format!("{protocol}{variant}, {repeats} repeats"),
             k: req.k,
             min_reduction: sswnp::metrics::MinReduction::PerAgent.to_string(),
             min_ade: r.min_ade,

@@ -46,6 +46,10 @@ pub struct EvalRequest {
     pub horizons: Vec<usize>,
     /// Min reduction (the generic i.i.d. protocol only; `None`: per agent).
     pub reduction: Option<sswnp::metrics::MinReduction>,
+    /// Graph-TERN's AAAI sampler: rounds drawn per pedestrian (`None`: the paper's 20).
+    pub aaai_rounds: Option<usize>,
+    /// Graph-TERN's AAAI sampler: lightest mixture components dropped (`None`: the paper's 4).
+    pub aaai_prune: Option<usize>,
 }
 
 impl Default for EvalRequest {
@@ -57,14 +61,30 @@ impl Default for EvalRequest {
             seed: 0,
             horizons: vec![],
             reduction: None,
+            aaai_rounds: None,
+            aaai_prune: None,
         }
     }
 }
 
 impl EvalRequest {
+    /// Errors when `--aaai-rounds` or `--aaai-prune` was given to anything but Graph-TERN's
+    /// AAAI sampler, the one protocol they change.
+    pub fn aaai_flags_only_for(&self, model: &str, protocol: &str) -> Result<()> {
+        if (self.aaai_rounds.is_some() || self.aaai_prune.is_some())
+            && !(model == "graph-tern" && protocol == "aaai")
+        {
+            bail!(
+                "--aaai-rounds and --aaai-prune apply to graph-tern's aaai protocol only, not to {model}'s {protocol}"
+            );
+        }
+        Ok(())
+    }
+
     /// Errors when a flag of the generic protocol was given to a model's own protocol, which
     /// fixes these itself (no flag is silently ignored).
     pub fn only_own_protocol(&self, model: &str, protocol: &str, repeats: bool) -> Result<()> {
+        self.aaai_flags_only_for(model, protocol)?;
         if self.reduction.is_some() || !self.horizons.is_empty() {
             bail!(
                 "--min-reduction and --horizons apply to the generic iid protocol; {model}'s {protocol} protocol fixes its own reduction and horizon"
@@ -135,6 +155,7 @@ pub fn generic_evaluate<P: Predictor>(
     if let Some(p) = req.protocol.as_deref().filter(|p| *p != "iid") {
         bail!("unknown protocol `{p}` for this model; expected iid");
     }
+    req.aaai_flags_only_for("this model", "iid")?;
     if req.repeats.is_some_and(|r| r != 1) {
         bail!("--repeats: the iid protocol does not average repeats");
     }
@@ -252,5 +273,28 @@ mod tests {
         }
         assert!(built.contains(&("graph-tern", true)), "{built:?}");
         assert!(built.contains(&("gru", false)), "{built:?}");
+    }
+
+    #[test]
+    fn aaai_sampler_flags_are_refused_outside_graph_terns_aaai_protocol() {
+        let plain = EvalRequest::default();
+        assert!(plain.aaai_flags_only_for("ssagcn", "standard").is_ok());
+        let rounds = EvalRequest {
+            aaai_rounds: Some(1),
+            ..Default::default()
+        };
+        let prune = EvalRequest {
+            aaai_prune: Some(0),
+            ..Default::default()
+        };
+        for req in [&rounds, &prune] {
+            assert!(req.aaai_flags_only_for("graph-tern", "aaai").is_ok());
+            let msg = req
+                .only_own_protocol("graph-tern", "iid", true)
+                .unwrap_err();
+            assert!(msg.to_string().contains("--aaai-rounds"), "{msg}");
+            assert!(req.only_own_protocol("autobot", "scene", false).is_err());
+            assert!(req.aaai_flags_only_for("this model", "iid").is_err());
+        }
     }
 }
