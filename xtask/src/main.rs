@@ -13,6 +13,7 @@ mod datasource;
 mod device;
 mod device_check;
 mod experiment;
+mod mixtures;
 mod paper;
 mod plot;
 mod progress;
@@ -161,6 +162,9 @@ enum Command {
     /// Graph-TERN: the training loss of the clean and the noisy view of the same windows, with
     /// the same weights and random draws, split into its two terms.
     GraphTernViews(views::ViewsRun),
+    /// Graph-TERN: what the AAAI test sampler's pruning drops from each control-point mixture
+    /// (weight, spread and distance of the lightest components), per set of weights.
+    GraphTernMixtures(mixtures::MixturesRun),
     /// Graph-TERN on two devices (e.g. wgpu against flex) from the same weights, windows and
     /// random draws: trajectories, losses and gradients compared, and the time of each.
     DeviceCheck(device_check::DeviceCheck),
@@ -561,6 +565,7 @@ fn main() -> Result<()> {
             anchor::run(&a)
         }
         Command::GraphTernViews(a) => views::run(&a),
+        Command::GraphTernMixtures(a) => mixtures::run(&a),
         Command::BenchGraphTern {
             variant,
             windows,

@@ -62,7 +62,11 @@ pub struct ViewsRun {
 
 /// Loads `path` into a default Graph-TERN: official weights by extension, else a checkpoint
 /// of this project's training (the wrapped module, with or without the noise head).
-fn load_weights(path: &std::path::Path, t_obs: usize, device: &Device) -> Result<GraphTern> {
+pub(crate) fn load_weights(
+    path: &std::path::Path,
+    t_obs: usize,
+    device: &Device,
+) -> Result<GraphTern> {
     let fresh = || GraphTernConfig::new().init(device);
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
     if ext == "pth" || ext == "safetensors" {
@@ -202,31 +206,39 @@ fn compare_views(
     Ok((terms, by_window))
 }
 
-pub fn run(a: &ViewsRun) -> Result<()> {
-    let split = EthSplit::from_name(&a.split).context("unknown split")?;
-    let part = match a.part.as_str() {
+/// `windows` windows drawn evenly from `part` (train, valid, test) of an ETH-UCY split.
+pub(crate) fn load_windows(
+    data_dir: &std::path::Path,
+    split_name: &str,
+    part_name: &str,
+    windows: usize,
+) -> Result<Vec<sswnp::Scene>> {
+    let split = EthSplit::from_name(split_name).context("unknown split")?;
+    let part = match part_name {
         "train" => Part::Train,
         "valid" | "val" => Part::Val,
         "test" => Part::Test,
         other => bail!("--part {other}: expected train, valid or test"),
     };
+    let all = load_part(data_dir, split, part, &EthUcyConfig::default())
+        .with_context(|| {
+            format!(
+                "{split_name} {part_name} windows under {}",
+                data_dir.display()
+            )
+        })?
+        .scenes;
+    Ok(evenly_picked(&all, windows))
+}
+
+pub fn run(a: &ViewsRun) -> Result<()> {
     if a.batch_windows == 0 || a.repeats == 0 {
         bail!("--batch-windows and --repeats must be > 0");
     }
     if let Some(w) = a.omega.iter().find(|w| !w.is_finite() || **w < 0.0) {
         bail!("--omega {w}: must be a finite value ≥ 0");
     }
-    let all = load_part(&a.data_dir, split, part, &EthUcyConfig::default())
-        .with_context(|| {
-            format!(
-                "{} {} windows under {}",
-                a.split,
-                a.part,
-                a.data_dir.display()
-            )
-        })?
-        .scenes;
-    let scenes = evenly_picked(&all, a.windows);
+    let scenes = load_windows(&a.data_dir, &a.split, &a.part, a.windows)?;
     let t_obs = scenes.first().context("no windows")?.t_obs;
     let device = Device::flex();
     device.seed(a.seed);
