@@ -26,8 +26,9 @@ pub struct MixturesRun {
     /// `train`, `valid` or `test` windows of the split, drawn evenly.
     #[arg(long, default_value = "test")]
     pub part: String,
-    #[arg(long, default_value_t = 100_000)]
-    pub windows: usize,
+    /// Windows drawn evenly from the part (default: all of them).
+    #[arg(long)]
+    pub windows: Option<usize>,
     /// Weights, one row each: run checkpoints (`model-N.bpk`, `best.bpk`) or official
     /// Graph-TERN weights (`.pth`, `.safetensors`).
     #[arg(long, value_delimiter = ',', required = true)]
@@ -101,7 +102,12 @@ fn quantile(v: &mut [f64], q: f64) -> f64 {
 }
 
 pub fn run(a: &MixturesRun) -> Result<()> {
-    let scenes = load_windows(&a.data_dir, &a.split, &a.part, a.windows)?;
+    let scenes = load_windows(
+        &a.data_dir,
+        &a.split,
+        &a.part,
+        a.windows.unwrap_or(usize::MAX),
+    )?;
     let Some(first) = scenes.first() else {
         bail!("{} {}: no windows", a.split, a.part);
     };

@@ -89,7 +89,7 @@ impl Model for GraphTernModel {
         let variant = if protocol == graph_tern::Protocol::Aaai
             && (req.aaai_rounds.is_some() || req.aaai_prune.is_some())
         {
-            format!(" ({} rounds, prune {})", cfg.rounds, cfg.prune)
+            format!(" (rounds {}, prune {})", cfg.rounds, cfg.prune)
         } else {
             String::new()
         };
