@@ -16,9 +16,9 @@ use burn::optim::{GradientsParams, SgdConfig};
 use burn::prelude::*;
 use sswnp::{SceneBatcher, SswnpConfig};
 use sswnp_baselines::graph_tern::{self, GraphTernConfig, NoisyAnchor};
-use sswnp_datasets::eth_ucy::{EthSplit, EthUcyConfig, Part, load_part};
+use sswnp_datasets::eth_ucy::{EthSplit, Part};
 
-use crate::bench::evenly_picked;
+use crate::bench::{eth_part, evenly_picked};
 
 /// Settings of the comparison.
 #[derive(clap::Args)]
@@ -50,10 +50,8 @@ pub struct AnchorRun {
 
 pub fn run(a: &AnchorRun) -> Result<()> {
     let split = EthSplit::from_name(&a.split).context("unknown split")?;
-    let cfg = EthUcyConfig::default();
     let pick = |part: Part, n: usize| -> Result<Vec<sswnp::Scene>> {
-        let all = load_part(&a.data_dir, split, part, &cfg)?.scenes;
-        Ok(evenly_picked(&all, n))
+        Ok(evenly_picked(&eth_part(&a.data_dir, split, part)?, n))
     };
     let train = pick(Part::Train, a.train_windows)?;
     let valid = pick(Part::Val, a.valid_windows)?;

@@ -171,6 +171,27 @@ pub fn evenly_picked<T: Clone>(all: &[T], n: usize) -> Vec<T> {
         .collect()
 }
 
+/// Every window of `part` of an ETH-UCY split, the error naming split, part and directory.
+pub fn eth_part(
+    data_dir: &Path,
+    split: sswnp_datasets::eth_ucy::EthSplit,
+    part: sswnp_datasets::eth_ucy::Part,
+) -> Result<Vec<sswnp::Scene>> {
+    let cfg = sswnp_datasets::eth_ucy::EthUcyConfig::default();
+    Ok(
+        sswnp_datasets::eth_ucy::load_part(data_dir, split, part, &cfg)
+            .with_context(|| {
+                format!(
+                    "{} {} windows under {}",
+                    split.name(),
+                    part.name(),
+                    data_dir.display()
+                )
+            })?
+            .scenes,
+    )
+}
+
 /// What one Graph-TERN probe process measured (one JSON line on stdout).
 #[derive(serde::Serialize, serde::Deserialize, Debug)]
 pub struct GraphTernProbe {
@@ -296,15 +317,8 @@ pub fn graph_tern_probe(
     use burn::optim::GradientsAccumulator;
     use burn::optim::SgdConfig;
     use sswnp_baselines::graph_tern::GraphTernConfig;
-    use sswnp_datasets::eth_ucy::{EthSplit, EthUcyConfig, Part, load_part};
-    let part = load_part(
-        data_dir,
-        EthSplit::Eth,
-        Part::Train,
-        &EthUcyConfig::default(),
-    )
-    .with_context(|| format!("eth training windows under {}", data_dir.display()))?;
-    let all = part.scenes;
+    use sswnp_datasets::eth_ucy::{EthSplit, Part};
+    let all = eth_part(data_dir, EthSplit::Eth, Part::Train)?;
     let mut picked = evenly_picked(&all, windows);
     if order == PassOrder::Shuffled {
         picked = permutation(picked.len(), 0)

@@ -24,9 +24,9 @@ use burn::prelude::*;
 use sswnp_baselines::graph_tern::draws::HostDraws;
 use sswnp_baselines::graph_tern::eval::{PackedScenes, min_ade_fde, sample_trajectories};
 use sswnp_baselines::graph_tern::{EvalConfig, GraphTern, GraphTernConfig, Protocol};
-use sswnp_datasets::eth_ucy::{EthSplit, EthUcyConfig, Part, load_part};
+use sswnp_datasets::eth_ucy::{EthSplit, Part};
 
-use crate::bench::evenly_picked;
+use crate::bench::{eth_part, evenly_picked};
 
 /// Flags of `device-check`.
 #[derive(clap::Args)]
@@ -208,14 +208,10 @@ fn compare(a: &[f32], b: &[f32], tol: f64) -> (f64, f64) {
 
 /// Runs `device-check`.
 pub fn run(a: DeviceCheck) -> Result<()> {
-    let part = load_part(
-        &a.data_dir,
-        EthSplit::Eth,
-        Part::Test,
-        &EthUcyConfig::default(),
-    )
-    .with_context(|| format!("eth test windows under {}", a.data_dir.display()))?;
-    let scenes = evenly_picked(&part.scenes, a.windows);
+    let scenes = evenly_picked(
+        &eth_part(&a.data_dir, EthSplit::Eth, Part::Test)?,
+        a.windows,
+    );
     let peds: usize = scenes.iter().map(|s| s.agents).sum();
     let reference = compute(&a, &a.against, &scenes)?;
     let tested = compute(&a, &a.device, &scenes)?;

@@ -22,9 +22,9 @@ use sswnp_baselines::common::draws::Draws;
 use sswnp_baselines::graph_tern::draws::HostDraws;
 use sswnp_baselines::graph_tern::eval::PackedScenes;
 use sswnp_baselines::graph_tern::{GraphTern, GraphTernConfig, PackedObs};
-use sswnp_datasets::eth_ucy::{EthSplit, EthUcyConfig, Part, load_part};
+use sswnp_datasets::eth_ucy::{EthSplit, Part};
 
-use crate::bench::evenly_picked;
+use crate::bench::{eth_part, evenly_picked};
 use crate::device_check::floats;
 
 /// Flags of `graph-tern-views`.
@@ -220,15 +220,7 @@ pub(crate) fn load_windows(
         "test" => Part::Test,
         other => bail!("--part {other}: expected train, valid or test"),
     };
-    let all = load_part(data_dir, split, part, &EthUcyConfig::default())
-        .with_context(|| {
-            format!(
-                "{split_name} {part_name} windows under {}",
-                data_dir.display()
-            )
-        })?
-        .scenes;
-    Ok(evenly_picked(&all, windows))
+    Ok(evenly_picked(&eth_part(data_dir, split, part)?, windows))
 }
 
 pub fn run(a: &ViewsRun) -> Result<()> {
