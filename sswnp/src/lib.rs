@@ -89,11 +89,13 @@ pub mod eval;
 pub mod metrics;
 pub mod noise;
 pub mod predictor;
+pub mod recipe;
 pub mod rng;
 pub mod scene;
 pub mod train;
 pub mod wrapper;
 
 pub use predictor::{LossReduction, Predictor};
+pub use recipe::{DecoderAnchor, NoisyAnchor, ViewWeighting};
 pub use scene::{Observed, Scene, SceneBatch, SceneBatcher, SceneMeta, Target};
 pub use wrapper::{LossPart, Sswnp, SswnpConfig, SswnpConfigError, SswnpLosses, materialize};

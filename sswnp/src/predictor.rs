@@ -78,6 +78,15 @@ pub trait Predictor: Module + ModuleDisplay + core::fmt::Debug + Send + 'static 
         (self.encode(clean), self.encode(noisy))
     }
 
+    /// Whether this model already scores its noisy view from the **clean** last observed
+    /// position (its `encode_views` carries the clean anchor into the noisy features, so the
+    /// noisy view's targets are the clean future displacements). The wrapper then refuses
+    /// [`crate::NoisyAnchor::ShiftTarget`], which would shift the target a second time.
+    /// Default: false.
+    fn keeps_clean_anchor(&self) -> bool {
+        false
+    }
+
     /// Whether [`Self::encode_views`] builds the two views' autodiff graphs apart, as the
     /// default does. The training step then back-propagates the clean view's loss before it
     /// builds the noisy one's, so only one view's graph is held at a time. An override that

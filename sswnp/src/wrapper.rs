@@ -9,6 +9,7 @@ use crate::noise::{
 };
 use crate::predictor::LossReduction;
 use crate::predictor::Predictor;
+use crate::recipe::{NoisyAnchor, ViewWeighting};
 use crate::scene::{Observed, SceneBatch};
 
 /// An SSWNP setting that cannot be used.
@@ -25,6 +26,12 @@ pub enum SswnpConfigError {
     /// The noise head has a zero-width layer.
     #[error("sswnp.head_hidden: layer widths must be > 0, got {0:?}")]
     InvalidHead(Vec<usize>),
+    /// `anchor: ShiftTarget` on a model that already scores its noisy view from the clean
+    /// anchor ([`Predictor::keeps_clean_anchor`]): the target would be shifted twice.
+    #[error(
+        "sswnp.anchor: ShiftTarget on a model that already keeps the clean anchor in its noisy view would shift the target twice; use Noisy or CleanLast"
+    )]
+    AnchorTwice,
 }
 
 /// Configuration of the SSWNP wrapper.
@@ -46,6 +53,12 @@ pub struct SswnpConfig {
     /// Activation of the noise head.
     #[config(default = "HeadActivation::Relu")]
     pub head_activation: HeadActivation,
+    /// How the two views' `L_tp` are combined (the paper: summed).
+    #[config(default = "ViewWeighting::Sum")]
+    pub views: ViewWeighting,
+    /// Where the noisy view is anchored (the paper: every observed point noised).
+    #[config(default = "NoisyAnchor::Noisy")]
+    pub anchor: NoisyAnchor,
 }
 
 impl SswnpConfig {
@@ -77,6 +90,12 @@ impl SswnpConfig {
         device: &Device,
     ) -> Result<Sswnp<P>, SswnpConfigError> {
         self.validate()?;
+        if self.anchor == NoisyAnchor::ShiftTarget
+            && self.consistency
+            && predictor.keeps_clean_anchor()
+        {
+            return Err(SswnpConfigError::AnchorTwice);
+        }
         let head = self.noise_prediction.then(|| {
             NoiseHeadConfig::new(predictor.feature_dim(), t_obs)
                 .with_hidden(self.head_hidden.clone())
@@ -95,6 +114,8 @@ impl SswnpConfig {
                 lambda: self.lambda,
                 consistency: self.consistency,
                 noise_prediction: self.noise_prediction,
+                views: self.views,
+                anchor: self.anchor,
                 valid_k: 0,
                 clip_global_norm: None,
             },
@@ -114,6 +135,12 @@ pub struct SswnpSettings {
     pub consistency: bool,
     /// NP on.
     pub noise_prediction: bool,
+    /// How the two views' `L_tp` are combined.
+    #[serde(default)]
+    pub views: ViewWeighting,
+    /// Where the noisy view is anchored.
+    #[serde(default)]
+    pub anchor: NoisyAnchor,
     /// Samples drawn in each validation step for the `minADE@K` metric (0: none).
     pub valid_k: usize,
     /// Global gradient-norm clipping applied by the training step (none: off).
@@ -143,7 +170,7 @@ pub struct Sswnp<P> {
 pub struct SswnpLosses {
     /// `L_total = L_sup + λ·L_ss`, the value that is back-propagated.
     pub total: Tensor<1>,
-    /// `L_sup = L_tp(clean) [+ L_tp(noisy)]`.
+    /// `L_sup = w·(L_tp(clean) [+ L_tp(noisy)])`, `w` the per-view weight.
     pub sup: Tensor<1>,
     /// `L_tp` of the clean view alone.
     pub clean: Tensor<1>,
@@ -163,11 +190,33 @@ pub struct LossPart {
     pub ss: Option<Tensor<1>>,
 }
 
+impl SswnpSettings {
+    /// The factor on each view's `L_tp` in `L_sup`: 1 with one view or summed views, ½ for
+    /// [`ViewWeighting::Mean`] with consistency on.
+    pub fn per_view(&self) -> f64 {
+        if self.consistency {
+            self.views.per_view()
+        } else {
+            1.0
+        }
+    }
+}
+
 impl LossPart {
-    /// `L_tp(clean) + L_tp(noisy) + λ·L_ss` over the terms the part holds, `[1]`.
-    pub fn total(&self, lambda: f64) -> Tensor<1> {
+    /// `w·L_tp(clean) + w·L_tp(noisy) + λ·L_ss` over the terms the part holds, `[1]`, with `w`
+    /// the per-view weight ([`SswnpSettings::per_view`]; 1 leaves the terms untouched).
+    pub fn total(&self, lambda: f64, per_view: f64) -> Tensor<1> {
+        let w = |t: &Option<Tensor<1>>| {
+            t.clone().map(|t| {
+                if per_view == 1.0 {
+                    t
+                } else {
+                    t.mul_scalar(per_view)
+                }
+            })
+        };
         let ss = self.ss.clone().map(|ss| ss.mul_scalar(lambda));
-        [self.clean.clone(), self.noisy.clone(), ss]
+        [w(&self.clean), w(&self.noisy), ss]
             .into_iter()
             .flatten()
             .reduce(|a, b| a + b)
@@ -210,8 +259,9 @@ impl<P: Predictor> Sswnp<P> {
     /// Training forward pass on one batch: augmentation, the clean view, and (when SC or NP is
     /// on) the noisy view `X~ = X + Φ`.
     ///
-    /// `L_total = L_tp(clean) + [SC] L_tp(noisy)
-    ///            + [NP] λ·(MSE(Θ_ss(fe(X)), 0) + MSE(Θ_ss(fe(X~)), Φ))`.
+    /// `L_total = w·(L_tp(clean) + [SC] L_tp(noisy))
+    ///            + [NP] λ·(MSE(Θ_ss(fe(X)), 0) + MSE(Θ_ss(fe(X~)), Φ))`,
+    /// with `w` = 1 for the paper's summed views and ½ for [`ViewWeighting::Mean`].
     ///
     /// With SC and NP off nothing random is drawn and this is exactly
     /// `P::loss(P::encode(augment(batch)))`.
@@ -229,7 +279,10 @@ impl<P: Predictor> Sswnp<P> {
         let ss = sum(parts.iter().filter_map(|p| p.ss.clone()).collect())
             .unwrap_or_else(|| clean.zeros_like());
         let sup = match noisy {
-            Some(n) => clean.clone() + n,
+            Some(n) => {
+                let (both, w) = (clean.clone() + n, self.settings.per_view());
+                if w == 1.0 { both } else { both.mul_scalar(w) }
+            }
             None => clean.clone(),
         };
         SswnpLosses {
@@ -261,7 +314,7 @@ impl<P: Predictor> Sswnp<P> {
             });
             return;
         }
-        let noise_mask = p.noise_mask(&batch.observed);
+        let noise_mask = s.anchor.noise_mask(p.noise_mask(&batch.observed));
         let phi = sample_waypoint_noise(&batch.observed, noise_mask.clone(), s.omega);
         let noisy = batch
             .observed
@@ -286,7 +339,9 @@ impl<P: Predictor> Sswnp<P> {
         drop(f_clean);
         let noisy_part = || LossPart {
             clean: None,
-            noisy: s.consistency.then(|| p.loss(&f_noisy, &batch.target)),
+            noisy: s
+                .consistency
+                .then(|| p.loss(&f_noisy, &s.anchor.noisy_target(&batch.target, &phi))),
             ss: term(&f_noisy, phi.clone()),
         };
         if p.separate_views() {

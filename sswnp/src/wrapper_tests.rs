@@ -16,6 +16,16 @@ use crate::{Predictor, SswnpConfig, SswnpConfigError};
 struct Tiny {
     enc: Linear,
     dec: Linear,
+    #[module(skip)]
+    jitter: bool,
+}
+
+impl Tiny {
+    /// The same model with a deterministic loss.
+    fn without_jitter(mut self) -> Self {
+        self.jitter = false;
+        self
+    }
 }
 
 #[derive(Clone)]
@@ -28,6 +38,7 @@ fn tiny(device: &Device) -> Tiny {
     let t = Tiny {
         enc: LinearConfig::new(8, 6).init(device),
         dec: LinearConfig::new(6, 6).init(device),
+        jitter: true,
     };
     materialize(&t);
     t
@@ -67,9 +78,13 @@ impl Predictor for Tiny {
         let [s, a, _] = f.h.dims();
         let pred = self.dec.forward(f.h.clone()).reshape([s, a, 3, 2])
             + f.last.clone().unsqueeze_dim::<4>(2);
+        let mse = (pred.clone() - t.future.clone()).square().mean();
+        if !self.jitter {
+            return mse;
+        }
         let jitter =
             Tensor::<4>::random([s, a, 3, 2], Distribution::Normal(0.0, 1.0), &f.h.device());
-        (pred.clone() - t.future.clone()).square().mean() + (pred * jitter).mean().mul_scalar(0.01)
+        mse + (pred * jitter).mean().mul_scalar(0.01)
     }
 }
 
@@ -515,7 +530,7 @@ fn back_propagating_the_views_apart_gives_the_gradient_of_l_total() {
     let mut acc = GradientsAccumulator::new();
     let mut parts = Vec::new();
     m.train_by_view(batch(), |part| {
-        let t = part.total(0.5);
+        let t = part.total(0.5, 1.0);
         parts.push(t.clone().into_scalar::<f32>());
         acc.accumulate(&m, GradientsParams::from_grads(t.backward(), &m));
         true
@@ -550,4 +565,159 @@ fn back_propagating_the_views_apart_gives_the_gradient_of_l_total() {
     // enc, dec and the head's three layers, weights and biases.
     assert_eq!(d.seen, 10, "every parameter has a gradient in both");
     assert!(d.max < 1e-6, "max gradient difference {}", d.max);
+}
+
+/// Predicts the last observed point at every future step: its loss depends on the anchor
+/// alone, so how the wrapper anchors the noisy view shows in the noisy view's `L_tp`.
+#[derive(Module, Debug)]
+struct LastPoint {
+    enc: Linear,
+    #[module(skip)]
+    clean_anchor: bool,
+}
+
+impl Predictor for LastPoint {
+    type Features = TinyF;
+    fn feature_dim(&self) -> usize {
+        6
+    }
+    fn encode(&self, o: &Observed) -> TinyF {
+        let [s, a, t, _] = o.dims();
+        TinyF {
+            h: self.enc.forward(o.past.clone().reshape([s, a, t * 2])),
+            last: o.past.clone().narrow(2, t - 1, 1).reshape([s, a, 2]),
+        }
+    }
+    fn agent_features(&self, f: &TinyF) -> Tensor<3> {
+        f.h.clone()
+    }
+    fn decode(&self, f: &TinyF, k: usize) -> Tensor<5> {
+        let [s, a, _] = f.last.dims();
+        f.last
+            .clone()
+            .reshape([s, a, 1, 1, 2])
+            .expand([s, a, k, 3, 2])
+    }
+    fn loss(&self, f: &TinyF, t: &Target) -> Tensor<1> {
+        let [s, a, _] = f.last.dims();
+        let pred = f.last.clone().reshape([s, a, 1, 2]).expand([s, a, 3, 2]);
+        ((pred - t.future.clone()) * t.future_mask.clone().unsqueeze_dim::<4>(3))
+            .square()
+            .sum()
+    }
+    fn keeps_clean_anchor(&self) -> bool {
+        self.clean_anchor
+    }
+}
+
+/// The clean and the noisy view's `L_tp` of one training step of `LastPoint` at ω = 0.5.
+fn view_losses(anchor: crate::NoisyAnchor) -> (f32, f32) {
+    let device = Device::flex().autodiff();
+    device.seed(5);
+    let m = LastPoint {
+        enc: LinearConfig::new(8, 6).init(&device),
+        clean_anchor: false,
+    };
+    let w = SswnpConfig::new(0.5, 0.0)
+        .with_noise_prediction(false)
+        .with_anchor(anchor)
+        .init(m, 4, &device)
+        .unwrap();
+    let batch = SceneBatcher::default().batch_scenes(&scenes(), &device);
+    let (mut clean, mut noisy) = (None, None);
+    w.train_by_view(batch, |part| {
+        clean = clean.take().or(part.clean.map(|t| t.into_scalar::<f32>()));
+        noisy = noisy.take().or(part.noisy.map(|t| t.into_scalar::<f32>()));
+        true
+    });
+    (clean.unwrap(), noisy.unwrap())
+}
+
+#[test]
+fn each_anchoring_scores_the_noisy_view_as_its_definition_says() {
+    let _rng = rng_lock();
+    // The paper's: a noised last point scored against the clean future costs more.
+    let (clean, noisy) = view_losses(crate::NoisyAnchor::Noisy);
+    assert!(noisy > clean + 0.1, "{noisy} vs {clean}");
+    // The last point left clean: the noisy view predicts exactly what the clean one does.
+    let (clean, noisy) = view_losses(crate::NoisyAnchor::CleanLast);
+    assert_eq!(noisy, clean);
+    // The target moved with the last point: the same error, up to float rounding.
+    let (clean, noisy) = view_losses(crate::NoisyAnchor::ShiftTarget);
+    assert!((noisy - clean).abs() < 1e-4 * clean, "{noisy} vs {clean}");
+}
+
+#[test]
+fn shifting_the_target_of_a_model_that_keeps_the_clean_anchor_is_refused() {
+    let device = Device::flex();
+    let m = LastPoint {
+        enc: LinearConfig::new(8, 6).init(&device),
+        clean_anchor: true,
+    };
+    let e = SswnpConfig::new(0.1, 0.1)
+        .with_anchor(crate::NoisyAnchor::ShiftTarget)
+        .init(m.clone(), 4, &device)
+        .unwrap_err();
+    assert_eq!(e, SswnpConfigError::AnchorTwice);
+    assert!(e.to_string().contains("sswnp.anchor"), "{e}");
+    for a in [crate::NoisyAnchor::Noisy, crate::NoisyAnchor::CleanLast] {
+        assert!(
+            SswnpConfig::new(0.1, 0.1)
+                .with_anchor(a)
+                .init(m.clone(), 4, &device)
+                .is_ok()
+        );
+    }
+}
+
+#[test]
+fn mean_views_at_omega_zero_without_the_head_is_exactly_the_base_model() {
+    use burn::optim::{GradientsAccumulator, GradientsParams};
+    let _rng = rng_lock();
+    let device = Device::flex().autodiff();
+    device.seed(3);
+    let base = tiny(&device).without_jitter();
+    let batch = || SceneBatcher::default().batch_scenes(&scenes(), &device);
+    // Through the wrapper's own training pass (two parts back-propagated apart, as the
+    // training step does): Mean gives B's loss and gradients; Sum twice them.
+    for (views, factor) in [
+        (crate::ViewWeighting::Mean, 1.0f32),
+        (crate::ViewWeighting::Sum, 2.0),
+    ] {
+        let w = SswnpConfig::new(0.0, 0.1)
+            .with_noise_prediction(false)
+            .with_views(views)
+            .init(base.clone(), 4, &device)
+            .unwrap();
+        let (lambda, per_view) = (w.settings().lambda, w.settings().per_view());
+        let b0 = batch();
+        let want = w
+            .predictor
+            .loss(&w.predictor.encode(&b0.observed), &b0.target);
+        let want_v = want.clone().into_scalar::<f32>();
+        let want_g = GradientsParams::from_grads(want.backward(), &w);
+        let mut acc = GradientsAccumulator::new();
+        let mut sum = 0.0f32;
+        w.train_by_view(batch(), |part| {
+            let t = part.total(lambda, per_view);
+            sum += t.clone().into_scalar::<f32>();
+            acc.accumulate(&w, GradientsParams::from_grads(t.backward(), &w));
+            true
+        });
+        assert_eq!(sum, factor * want_v, "{views:?}");
+        let got = acc.grads();
+        let weight = |g: &GradientsParams| {
+            g.get::<2>(w.predictor.enc.weight.id)
+                .unwrap()
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap()
+        };
+        let scaled: Vec<f32> = weight(&want_g).iter().map(|x| x * factor).collect();
+        assert_eq!(weight(&got), scaled, "{views:?}");
+        assert_eq!(
+            w.forward_train(batch()).sup.into_scalar::<f32>(),
+            factor * want_v
+        );
+    }
 }

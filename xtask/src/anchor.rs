@@ -1,5 +1,5 @@
 //! `cargo xtask graph-tern-anchor`: the short comparison of the two anchorings of SSWNP's noisy
-//! view in Graph-TERN ([`graph_tern::NoisyAnchor`]) on one ETH-UCY split's validation part.
+//! view in Graph-TERN ([`graph_tern::DecoderAnchor`]) on one ETH-UCY split's validation part.
 //!
 //! Both runs start from the same weights (the official checkpoint of the split, else the same
 //! seeded initialisation), train B+SSWNP at the paper's ω/λ with the original's optimiser (plain
@@ -15,7 +15,7 @@ use anyhow::{Context, Result};
 use burn::optim::{GradientsParams, SgdConfig};
 use burn::prelude::*;
 use sswnp::{SceneBatcher, SswnpConfig};
-use sswnp_baselines::graph_tern::{self, GraphTernConfig, NoisyAnchor};
+use sswnp_baselines::graph_tern::{self, DecoderAnchor, GraphTernConfig};
 use sswnp_datasets::eth_ucy::{EthSplit, Part};
 
 use crate::bench::{eth_part, evenly_picked};
@@ -79,7 +79,7 @@ pub fn run(a: &AnchorRun) -> Result<()> {
     );
     let device = Device::flex();
     let ad = device.clone().autodiff();
-    for anchor in [NoisyAnchor::Clean, NoisyAnchor::Noisy] {
+    for anchor in [DecoderAnchor::Clean, DecoderAnchor::Noisy] {
         let started = Instant::now();
         ad.seed(a.seed);
         let gt = GraphTernConfig::new().with_noisy_anchor(anchor).init(&ad);

@@ -8,9 +8,9 @@ use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
-use sswnp::SswnpConfig;
 use sswnp::noise::HeadActivation;
 use sswnp::train::TrainingConfig;
+use sswnp::{NoisyAnchor, SswnpConfig, ViewWeighting};
 
 pub use crate::datasource::DataSpec;
 pub use crate::registry::ModelSpec;
@@ -118,6 +118,10 @@ pub struct SswnpSection {
     pub head_hidden: Vec<usize>,
     /// Noise head activation.
     pub head_activation: HeadActivation,
+    /// How the two views' `L_tp` are combined: `Sum` (the paper) or `Mean`.
+    pub views: ViewWeighting,
+    /// Where the noisy view is anchored: `Noisy` (the paper), `CleanLast` or `ShiftTarget`.
+    pub anchor: NoisyAnchor,
 }
 
 impl Default for SswnpSection {
@@ -129,6 +133,8 @@ impl Default for SswnpSection {
             noise_prediction: true,
             head_hidden: vec![128, 64],
             head_activation: HeadActivation::Relu,
+            views: ViewWeighting::Sum,
+            anchor: NoisyAnchor::Noisy,
         }
     }
 }
@@ -141,6 +147,8 @@ impl SswnpSection {
             .with_noise_prediction(self.noise_prediction)
             .with_head_hidden(self.head_hidden.clone())
             .with_head_activation(self.head_activation)
+            .with_views(self.views)
+            .with_anchor(self.anchor)
     }
 }
 

@@ -266,6 +266,11 @@ struct EvalCmd {
     /// selected `best.bpk` (also for --compare), to compare runs at the same epoch.
     #[arg(long, requires = "run_dir")]
     epoch: Option<usize>,
+    /// With --run-dir: the model kept under this selection rule instead of `best.bpk`:
+    /// `loss` (lowest validation loss) or `min-ade` (lowest validation minADE@K); also for
+    /// --compare.
+    #[arg(long, requires = "run_dir", conflicts_with = "epoch", value_parser = run::parse_selection)]
+    selection: Option<sswnp::train::Selection>,
     /// The part evaluated: train, valid or test.
     #[arg(long, default_value = "test")]
     part: String,
@@ -351,6 +356,14 @@ struct ReproduceCmd {
     /// is 8 passes of 16 windows). `--passes 1`: one 128-window pass, the older default.
     #[arg(long)]
     passes: Option<usize>,
+    /// Selection rule of training (best.bpk and early stopping): `loss` (the originals') or
+    /// `min-ade` (validation minADE@20, which also turns the metric on). Both rules' models
+    /// are kept and tested whenever the metric is on.
+    #[arg(long, value_parser = run::parse_selection)]
+    selection: Option<sswnp::train::Selection>,
+    /// Which rule's model the tables report (default: the training rule).
+    #[arg(long, value_parser = run::parse_selection)]
+    table_selection: Option<sswnp::train::Selection>,
     /// Rebuild the tables from the runs that have finished, training nothing.
     #[arg(long)]
     tables_only: bool,
@@ -460,9 +473,10 @@ fn main() -> Result<()> {
         }
         Command::Eval(e) => {
             let (_, device) = device::resolve(e.common.device.as_deref())?;
-            let at_epoch = |dir: PathBuf| match e.epoch {
-                Some(epoch) => run::EvalSource::RunEpoch { dir, epoch },
-                None => run::EvalSource::Run(dir),
+            let at_epoch = |dir: PathBuf| match (e.epoch, e.selection) {
+                (Some(epoch), _) => run::EvalSource::RunEpoch { dir, epoch },
+                (None, Some(selection)) => run::EvalSource::RunSelected { dir, selection },
+                (None, None) => run::EvalSource::Run(dir),
             };
             let source = match (e.run_dir.clone(), e.checkpoint) {
                 (Some(dir), None) => at_epoch(dir),
@@ -629,6 +643,7 @@ fn main() -> Result<()> {
                     skip_non_finite: r.skip_non_finite,
                     grad_clip_norm: r.grad_clip_norm,
                     passes: r.passes,
+                    selection: r.selection,
                     max_windows: r
                         .max_windows
                         .as_deref()
@@ -644,6 +659,7 @@ fn main() -> Result<()> {
                     "variants",
                 )?,
                 tables_only: r.tables_only,
+                table_selection: r.table_selection,
                 retry_diverged: r.retry_diverged,
                 data_dir: r.common.data_dir,
                 out_dir: r.out_dir,

@@ -21,6 +21,8 @@ use crate::experiment::{EvalSection, Experiment, SswnpSection};
 use crate::paper::{self, PaperRow};
 use crate::registry::ModelSpec;
 use crate::run::{TrainArgs, TrainSummary, read_summary};
+use sswnp::train::Selection;
+use sswnp::{NoisyAnchor, ViewWeighting};
 
 /// One table of the paper that `reproduce` can rebuild.
 pub struct Target {
@@ -61,6 +63,8 @@ pub struct Variant {
     pub name: &'static str,
     /// `None`: the plain baseline.
     pub sswnp: Option<VariantSswnp>,
+    /// Factor on the schedule's learning rate (1: the schedule's own; the step-size control).
+    pub lr_scale: f64,
 }
 
 /// The SSWNP settings of a variant; what is not here is the paper's (λ) or on (consistency).
@@ -70,22 +74,74 @@ pub struct VariantSswnp {
     pub omega: Option<f64>,
     /// The noise-prediction head and `L_ss` (off: spatial consistency alone, "B+SC").
     pub noise_prediction: bool,
+    /// How the views' `L_tp` are combined (the paper: summed).
+    pub views: ViewWeighting,
+    /// Where the noisy view is anchored (the paper: every observed point noised).
+    pub anchor: NoisyAnchor,
+}
+
+impl VariantSswnp {
+    /// The paper's recipe at the paper's ω/λ.
+    pub const PAPER: Self = Self {
+        omega: None,
+        noise_prediction: true,
+        views: ViewWeighting::Sum,
+        anchor: NoisyAnchor::Noisy,
+    };
 }
 
 /// The plain baseline.
 pub const B: Variant = Variant {
     name: "B",
     sswnp: None,
+    lr_scale: 1.0,
 };
 
 /// SSWNP as the paper trains it (consistency and noise prediction at the paper's ω/λ).
 pub const SSWNP: Variant = Variant {
     name: "B+SSWNP",
-    sswnp: Some(VariantSswnp {
-        omega: None,
-        noise_prediction: true,
-    }),
+    sswnp: Some(VariantSswnp::PAPER),
+    lr_scale: 1.0,
 };
+
+/// The controlled study of why SSWNP costs clean accuracy (`results/eth/sswnp-study.md`),
+/// trained beside [`B`] and [`SSWNP`] (the paper's "S Sum"): B at twice the learning rate
+/// (what the summed views do to plain SGD's step when the views agree), the views averaged
+/// (B's step), averaged with the last observed point left clean, and consistency alone with
+/// averaged views (no noise head).
+const STUDY: &[Variant] = &[
+    Variant {
+        name: "B-lr2x",
+        sswnp: None,
+        lr_scale: 2.0,
+    },
+    Variant {
+        name: "S-Mean",
+        sswnp: Some(VariantSswnp {
+            views: ViewWeighting::Mean,
+            ..VariantSswnp::PAPER
+        }),
+        lr_scale: 1.0,
+    },
+    Variant {
+        name: "S-Mean-CleanLast",
+        sswnp: Some(VariantSswnp {
+            views: ViewWeighting::Mean,
+            anchor: NoisyAnchor::CleanLast,
+            ..VariantSswnp::PAPER
+        }),
+        lr_scale: 1.0,
+    },
+    Variant {
+        name: "B+SC-Mean",
+        sswnp: Some(VariantSswnp {
+            views: ViewWeighting::Mean,
+            noise_prediction: false,
+            ..VariantSswnp::PAPER
+        }),
+        lr_scale: 1.0,
+    },
+];
 
 /// The NBA ablation and choice-of-ω variants (the paper's B+SC+NP at ω = 0.05 is [`SSWNP`],
 /// its ω = 0 is the plain baseline [`B`]).
@@ -93,23 +149,26 @@ const NBA_EXTRA: &[Variant] = &[
     Variant {
         name: "B+SC",
         sswnp: Some(VariantSswnp {
-            omega: None,
             noise_prediction: false,
+            ..VariantSswnp::PAPER
         }),
+        lr_scale: 1.0,
     },
     Variant {
         name: "omega1",
         sswnp: Some(VariantSswnp {
             omega: Some(1.0),
-            noise_prediction: true,
+            ..VariantSswnp::PAPER
         }),
+        lr_scale: 1.0,
     },
     Variant {
         name: "omega0.1",
         sswnp: Some(VariantSswnp {
             omega: Some(0.1),
-            noise_prediction: true,
+            ..VariantSswnp::PAPER
         }),
+        lr_scale: 1.0,
     },
 ];
 
@@ -173,6 +232,31 @@ pub const TARGETS: &[Target] = &[
         notes: &[("gru", GRU_NOTE)],
         extra_variants: &[],
         extra_tables: None,
+    },
+    Target {
+        name: "eth-study",
+        results: "eth/study",
+        dataset: "eth-ucy",
+        splits: &["eth", "hotel", "univ", "zara1", "zara2"],
+        models: &["ssagcn", "gru"],
+        data: |split| {
+            DataSpec::EthUcy(EthUcySpec {
+                split: split.into(),
+                max_windows: None,
+            })
+        },
+        paper: |model, split| {
+            paper::eth_ucy(if model == "gru" { "graph-tern" } else { model }, split)
+        },
+        paper_reference: None,
+        quick_windows: WindowCap {
+            train: 128,
+            valid: 32,
+            test: 32,
+        },
+        notes: &[("ssagcn", SSAGCN_NOTE), ("gru", GRU_NOTE)],
+        extra_variants: STUDY,
+        extra_tables: Some(study_tables),
     },
     Target {
         name: "nba",
@@ -256,6 +340,10 @@ pub struct Profile {
     /// (`batch_size × grad_accumulation`) in that many batches whose gradients are summed, the
     /// same step for a model whose loss sums over scenes, with less memory per pass.
     pub passes: Option<usize>,
+    /// Selection rule of training (None: the model's own, the lowest validation loss); set,
+    /// the validation minADE@K is on (K = 20 where the schedule had none), so both rules'
+    /// models are kept.
+    pub selection: Option<Selection>,
 }
 
 impl Profile {
@@ -298,6 +386,15 @@ impl Profile {
             }
             t += &format!("pass{n}");
         }
+        if let Some(sel) = self.selection {
+            if !t.is_empty() {
+                t.push('-');
+            }
+            t += match sel {
+                Selection::ValidLoss => "selloss",
+                Selection::ValidMinAde => "selade",
+            };
+        }
         if t.is_empty() { "full".into() } else { t }
     }
 }
@@ -313,6 +410,8 @@ pub struct Args {
     pub profile: Profile,
     /// Rebuild the tables from finished runs only, training nothing.
     pub tables_only: bool,
+    /// Which selection rule's model the tables report (None: each run's training rule).
+    pub table_selection: Option<Selection>,
     /// Retrain diverged runs (from their last complete epoch) instead of skipping them.
     pub retry_diverged: bool,
     pub data_dir: PathBuf,
@@ -353,6 +452,8 @@ pub fn experiment(
         omega: Some(v.omega.unwrap_or(ol.omega)),
         lambda: Some(ol.lambda),
         noise_prediction: v.noise_prediction,
+        views: v.views,
+        anchor: v.anchor,
         ..Default::default()
     });
     let mut exp = Experiment {
@@ -371,6 +472,15 @@ pub fn experiment(
     }
     if let Some(e) = p.epochs {
         training.epochs = e;
+    }
+    training.lr *= v.lr_scale;
+    if let Some(sel) = p.selection {
+        training.selection = sel;
+        if training.valid_k == 0 {
+            // The metric both rules need; drawn on the validation part only, so the training
+            // steps (reseeded every step) are unchanged.
+            training.valid_k = 20;
+        }
     }
     if p.patience.is_some() {
         training.early_stopping_patience = p.patience;
@@ -516,6 +626,7 @@ pub fn run(a: Args) -> Result<()> {
 #[derive(Clone, Debug)]
 struct Finished {
     seed: u64,
+    dir: PathBuf,
     summary: TrainSummary,
 }
 
@@ -541,7 +652,11 @@ fn finished(a: &Args, model: &str, split: &str, variant: &str) -> Vec<Finished> 
             .ok()
             .is_some_and(|c| Some(c) == want.clone().resolved().ok());
         if let (true, Some(summary)) = (same, read_summary(&run)) {
-            out.push(Finished { seed, summary });
+            out.push(Finished {
+                seed,
+                dir: run,
+                summary,
+            });
         }
     }
     out.sort_by_key(|f| f.seed);
@@ -592,7 +707,7 @@ struct Cell {
 }
 
 impl Cell {
-    fn from(runs: &[Finished]) -> Self {
+    fn from(runs: &[Finished], selection: Option<Selection>) -> Self {
         let mut c = Cell::default();
         for f in runs {
             c.wall_s += f.summary.wall_s;
@@ -606,13 +721,17 @@ impl Cell {
                 ));
                 continue;
             }
-            let (Some(fit), Some(test)) = (&f.summary.fit, &f.summary.test) else {
+            let (Some(fit), Some(test), Some(best)) = (
+                &f.summary.fit,
+                f.summary.test_under(selection),
+                f.summary.best_epoch_under(selection),
+            ) else {
                 continue;
             };
             c.ade.push(test.min_ade);
             c.fde.push(test.min_fde);
             c.seeds.push(f.seed);
-            c.best_epochs.push(fit.best_epoch);
+            c.best_epochs.push(best);
             c.last_epochs.push(fit.last_epoch);
             c.skipped_steps += fit.skipped_steps;
             if f.summary.epoch_s > 0.0 {
@@ -730,13 +849,28 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
             .unwrap_or_else(|| "none".into()),
         training
             .early_stopping_patience
-            .map(|p| format!("after {p} epochs without a lower validation loss"))
+            .map(|p| format!(
+                "after {p} epochs without a {}",
+                selection_words(training.selection, training.valid_k).replace("lowest", "lower")
+            ))
             .unwrap_or_else(|| "none (the original's schedule)".into()),
         training.non_finite
     )?;
     writeln!(
         md,
-        "- evaluation: the model's own protocol (see `cargo xtask eval`), selection: lowest validation loss; device: {}",
+        "- evaluation: the model's own protocol (see `cargo xtask eval`), selection: **{}**{}; device: {}",
+        selection_words(
+            a.table_selection.unwrap_or(training.selection),
+            training.valid_k
+        ),
+        if a.table_selection.is_some_and(|s| s != training.selection) {
+            format!(
+                " (the model each run kept under that rule; training stopped early on the {})",
+                selection_words(training.selection, training.valid_k)
+            )
+        } else {
+            String::new()
+        },
         a.device_name
     )?;
     if let Some(cap) = a.profile.max_windows {
@@ -801,8 +935,8 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
     );
     let mut notes = Vec::new();
     for split in t.splits {
-        let b = Cell::from(&finished(a, model, split, "B"));
-        let s = Cell::from(&finished(a, model, split, "B+SSWNP"));
+        let b = Cell::from(&finished(a, model, split, "B"), a.table_selection);
+        let s = Cell::from(&finished(a, model, split, "B+SSWNP"), a.table_selection);
         if b.seeds.is_empty()
             && s.seeds.is_empty()
             && b.diverged.is_empty()
@@ -1032,7 +1166,18 @@ fn profile_flags(p: &Profile) -> String {
     if let Some(r) = p.repeats {
         s += &format!(" --repeats {r}");
     }
+    if let Some(sel) = p.selection {
+        s += &format!(" --selection {}", sel.label());
+    }
     s
+}
+
+/// What a selection rule keeps, in words.
+fn selection_words(sel: Selection, k: usize) -> String {
+    match sel {
+        Selection::ValidLoss => "lowest validation loss".into(),
+        Selection::ValidMinAde => format!("lowest validation minADE@{k}"),
+    }
 }
 
 /// Every validation curve of both variants, every seed, on one split: the loss in
@@ -1201,11 +1346,38 @@ fn cached_eval(
     protocol: Option<&str>,
     file: &str,
 ) -> Result<crate::report::EvalJson> {
-    let file = run.join(file);
+    let req = crate::registry::EvalRequest {
+        seed,
+        protocol: protocol.map(str::to_string),
+        ..Default::default()
+    };
+    let source = crate::run::EvalSource::Run(run.to_path_buf());
+    cached_eval_of(
+        a,
+        source,
+        &run.join("best.bpk"),
+        part,
+        req,
+        0.0,
+        &run.join(file),
+    )
+}
+
+/// `source`'s evaluation kept in `file` (evaluated again when older than `weights`), at
+/// `test_noise` (data units added to the observed past; 0: the clean environment).
+fn cached_eval_of(
+    a: &Args,
+    source: crate::run::EvalSource,
+    weights: &Path,
+    part: &str,
+    req: crate::registry::EvalRequest,
+    test_noise: f64,
+    file: &Path,
+) -> Result<crate::report::EvalJson> {
     let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
-    if let (Some(f), Some(b)) = (modified(&file), modified(&run.join("best.bpk")))
+    if let (Some(f), Some(b)) = (modified(file), modified(weights))
         && f >= b
-        && let Ok(r) = std::fs::read_to_string(&file)
+        && let Ok(r) = std::fs::read_to_string(file)
             .map_err(anyhow::Error::from)
             .and_then(|t| Ok(serde_json::from_str(&t)?))
     {
@@ -1213,14 +1385,10 @@ fn cached_eval(
     }
     let mut r = crate::run::eval(
         &crate::run::EvalArgs {
-            source: crate::run::EvalSource::Run(run.to_path_buf()),
+            source,
             part: part.into(),
-            req: crate::registry::EvalRequest {
-                seed,
-                protocol: protocol.map(str::to_string),
-                ..Default::default()
-            },
-            test_noise: vec![0.0],
+            req,
+            test_noise: vec![test_noise],
             save_predictions: None,
             data_dir: a.data_dir.clone(),
         },
@@ -1230,7 +1398,7 @@ fn cached_eval(
     let tmp = file.with_extension("partial");
     std::fs::write(&tmp, serde_json::to_string_pretty(&r)?)
         .with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, &file).with_context(|| format!("writing {}", file.display()))?;
+    std::fs::rename(&tmp, file).with_context(|| format!("writing {}", file.display()))?;
     Ok(r)
 }
 
@@ -1472,6 +1640,90 @@ mod tests {
         assert_eq!(variants(target("eth").unwrap()).len(), 2);
     }
 
+    /// The study's variants differ from B and B+SSWNP in exactly the setting they name, and a
+    /// selection profile turns the validation minADE on and names its own run folder.
+    #[test]
+    fn study_variants_change_only_what_they_name() {
+        let t = target("eth-study").unwrap();
+        let names: Vec<_> = variants(t).iter().map(|v| v.name).collect();
+        assert_eq!(
+            names,
+            [
+                "B",
+                "B+SSWNP",
+                "B-lr2x",
+                "S-Mean",
+                "S-Mean-CleanLast",
+                "B+SC-Mean"
+            ]
+        );
+        let p = Profile {
+            epochs: Some(100),
+            patience: Some(15),
+            grad_clip_norm: Some(10.0),
+            selection: Some(Selection::ValidMinAde),
+            ..Default::default()
+        };
+        assert_eq!(p.tag(), "e100-p15-clip10-selade");
+        let exp = |v: &str| experiment(t, "ssagcn", "zara1", v, 2, &p).unwrap();
+        let (b, b2, s, mean, clean_last, sc) = (
+            exp("B"),
+            exp("B-lr2x"),
+            exp("B+SSWNP"),
+            exp("S-Mean"),
+            exp("S-Mean-CleanLast"),
+            exp("B+SC-Mean"),
+        );
+        let tb = b.training.clone().unwrap();
+        assert_eq!(tb.selection, Selection::ValidMinAde);
+        assert_eq!(
+            tb.valid_k, 20,
+            "SSAGCN's schedule has none: the profile turns it on"
+        );
+        assert_eq!(tb.early_stopping_patience, Some(15));
+        let t2 = b2.training.clone().unwrap();
+        assert_eq!(t2.lr, 2.0 * tb.lr);
+        assert_eq!(sswnp::train::TrainingConfig { lr: tb.lr, ..t2 }, tb);
+        assert!(b2.sswnp.is_none());
+        let paper = s.sswnp.clone().unwrap();
+        assert_eq!(
+            (paper.views, paper.anchor),
+            (ViewWeighting::Sum, NoisyAnchor::Noisy)
+        );
+        assert_eq!((paper.omega, paper.lambda), (Some(0.1), Some(0.1)));
+        let m = mean.sswnp.clone().unwrap();
+        assert_eq!(
+            SswnpSection {
+                views: ViewWeighting::Sum,
+                ..m.clone()
+            },
+            paper
+        );
+        assert_eq!(m.views, ViewWeighting::Mean);
+        let c = clean_last.sswnp.clone().unwrap();
+        assert_eq!(
+            SswnpSection {
+                anchor: NoisyAnchor::Noisy,
+                ..c.clone()
+            },
+            m
+        );
+        let n = sc.sswnp.clone().unwrap();
+        assert_eq!(
+            SswnpSection {
+                noise_prediction: true,
+                ..n.clone()
+            },
+            m
+        );
+        for e in [&s, &mean, &clean_last, &sc] {
+            assert_eq!(e.training, b.training);
+            assert_eq!(e.data, b.data);
+        }
+        // The study's tables are not eth's: they live in their own folder.
+        assert_eq!(t.results, "eth/study");
+    }
+
     /// `--passes` splits Graph-TERN's 128-window step and keeps its scene count; it names its
     /// own run folder; a model whose loss is a mean refuses it.
     #[test]
@@ -1578,6 +1830,7 @@ mod tests {
             variants: vec!["B".into()],
             profile: quick(),
             tables_only: false,
+            table_selection: None,
             retry_diverged: retry,
             data_dir: data_dir.clone(),
             out_dir: tmp.path().join("results"),
@@ -1673,4 +1926,188 @@ fn trajnet_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
         )?;
     }
     Ok(())
+}
+
+/// The test-noise level of the study's noisy column (metres, added to the observed past):
+/// one level for every split, large enough to show on eth's ω = 0.01 as on zara1's 0.1.
+const STUDY_TEST_NOISE: f64 = 0.1;
+
+/// The study's tables for one model: per split, every variant against B on the same seeds
+/// (clean and noisy test, best epochs), under the run's own selection rule and the other.
+fn study_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
+    let t = a.target;
+    writeln!(md)?;
+    writeln!(
+        md,
+        "## The controlled study: every variant against B, seed by seed"
+    )?;
+    writeln!(md)?;
+    writeln!(
+        md,
+        "Variants: B; B-lr2x (B at twice the learning rate: the step-size control); B+SSWNP (the paper's recipe, views summed: \"S Sum\"); S-Mean (views averaged: B's step under SGD); S-Mean-CleanLast (averaged, the last observed point left un-noised); B+SC-Mean (consistency alone, averaged, no noise head). Paired V − B: per-seed differences on the seeds both finished, mean ± std, negative = V better. Noisy test: {STUDY_TEST_NOISE} m Gaussian noise on the observed past (the same draws for every variant of a seed)."
+    )?;
+    for split in t.splits {
+        let rows: Vec<(&str, Vec<Finished>)> = variants(t)
+            .iter()
+            .map(|v| (v.name, finished(a, model, split, v.name)))
+            .filter(|(_, f)| !f.is_empty())
+            .collect();
+        if rows.is_empty() {
+            continue;
+        }
+        let base = rows
+            .iter()
+            .find(|(n, _)| *n == "B")
+            .map(|(_, f)| f.clone())
+            .unwrap_or_default();
+        for sel in [Selection::ValidMinAde, Selection::ValidLoss] {
+            if rows.iter().all(|(_, runs)| {
+                runs.iter()
+                    .all(|f| f.summary.test_under(Some(sel)).is_none())
+            }) {
+                continue;
+            }
+            writeln!(md)?;
+            writeln!(
+                md,
+                "### {split}: selected on the {}",
+                selection_words(sel, 20)
+            )?;
+            writeln!(md)?;
+            writeln!(
+                md,
+                "| variant | seeds | test ADE / FDE | ADE per seed | paired V − B ADE | paired V − B FDE | noisy ADE / FDE | paired noisy V − B ADE | best epochs | epochs run |"
+            )?;
+            writeln!(md, "|{}", "---|".repeat(10))?;
+            let b = study_values(a, &base, sel)?;
+            for (name, runs) in &rows {
+                let v = study_values(a, runs, sel)?;
+                let (pa, pf) = study_paired(&b.clean, &v.clean);
+                let (pn, _) = study_paired(&b.noisy, &v.noisy);
+                let col = |x: &[(u64, f64, f64)], i: usize| -> Vec<f64> {
+                    x.iter().map(|r| if i == 0 { r.1 } else { r.2 }).collect()
+                };
+                writeln!(
+                    md,
+                    "| {name} | {} | {} / {} | {} | {} | {} | {} | {} | {} | {} |",
+                    v.clean.len(),
+                    fmt_ms(&col(&v.clean, 0)),
+                    fmt_ms(&col(&v.clean, 1)),
+                    v.clean
+                        .iter()
+                        .map(|r| format!("{:.3}", r.1))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    if *name == "B" {
+                        "–".into()
+                    } else {
+                        fmt_diff(&pa)
+                    },
+                    if *name == "B" {
+                        "–".into()
+                    } else {
+                        fmt_diff(&pf)
+                    },
+                    if v.noisy.is_empty() {
+                        "–".to_string()
+                    } else {
+                        format!(
+                            "{} / {}",
+                            fmt_ms(&col(&v.noisy, 0)),
+                            fmt_ms(&col(&v.noisy, 1))
+                        )
+                    },
+                    if *name == "B" {
+                        "–".into()
+                    } else {
+                        fmt_diff(&pn)
+                    },
+                    v.best
+                        .iter()
+                        .map(|e| e.to_string())
+                        .collect::<Vec<_>>()
+                        .join(","),
+                    v.last
+                        .iter()
+                        .map(|e| e.to_string())
+                        .collect::<Vec<_>>()
+                        .join(","),
+                )?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Per seed: (seed, ADE, FDE) on the clean and on the noisy test, best and last epochs.
+#[derive(Default)]
+struct StudyValues {
+    clean: Vec<(u64, f64, f64)>,
+    noisy: Vec<(u64, f64, f64)>,
+    best: Vec<usize>,
+    last: Vec<usize>,
+}
+
+fn study_values(a: &Args, runs: &[Finished], sel: Selection) -> Result<StudyValues> {
+    let mut v = StudyValues::default();
+    for f in runs {
+        let (Some(fit), Some(test), Some(best)) = (
+            &f.summary.fit,
+            f.summary.test_under(Some(sel)),
+            f.summary.best_epoch_under(Some(sel)),
+        ) else {
+            continue;
+        };
+        v.clean.push((f.seed, test.min_ade, test.min_fde));
+        v.best.push(best);
+        v.last.push(fit.last_epoch);
+        let file = format!("test-noise{STUDY_TEST_NOISE}-{}-eval.json", sel.label());
+        let weights = f.dir.join(sel.file_name());
+        if weights.exists() {
+            let r = cached_eval_selected(a, &f.dir, f.seed, sel, STUDY_TEST_NOISE, &file)?;
+            v.noisy.push((f.seed, r.min_ade, r.min_fde));
+        }
+    }
+    Ok(v)
+}
+
+/// Per-seed differences `V − B` (ADE, FDE) over the seeds both have.
+fn study_paired(b: &[(u64, f64, f64)], v: &[(u64, f64, f64)]) -> (Vec<f64>, Vec<f64>) {
+    v.iter()
+        .filter_map(|(seed, ade, fde)| {
+            b.iter()
+                .find(|r| r.0 == *seed)
+                .map(|r| (ade - r.1, fde - r.2))
+        })
+        .unzip()
+}
+
+/// The test evaluation of the model a run keeps under `sel`, at `test_noise`, kept in `file`
+/// in the run directory (evaluated again when older than those weights).
+fn cached_eval_selected(
+    a: &Args,
+    run: &Path,
+    seed: u64,
+    sel: Selection,
+    test_noise: f64,
+    file: &str,
+) -> Result<crate::report::EvalJson> {
+    let source = crate::run::EvalSource::RunSelected {
+        dir: run.to_path_buf(),
+        selection: sel,
+    };
+    let req = crate::registry::EvalRequest {
+        seed,
+        ..Default::default()
+    };
+    let weights = run.join(sel.file_name());
+    cached_eval_of(
+        a,
+        source,
+        &weights,
+        "test",
+        req,
+        test_noise,
+        &run.join(file),
+    )
 }

@@ -10,7 +10,9 @@ use anyhow::{Context, Result, bail};
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 use sswnp::eval::{EvalOptions, PredictionWriter, evaluate};
-use sswnp::train::{EpochLogRenderer, FitOptions, FitReport, NonFiniteEvent, TrainError, fit};
+use sswnp::train::{
+    EpochLogRenderer, FitOptions, FitReport, NonFiniteEvent, Selection, TrainError, fit,
+};
 use sswnp::{Scene, Sswnp};
 
 use crate::datasource::{self, Splits};
@@ -38,6 +40,47 @@ pub struct TrainSummary {
     /// Where the scenes came from (e.g. `eth-ucy/zara1`, `socialvae-rebound`).
     #[serde(default)]
     pub data: String,
+    /// The same test evaluation of the model the other selection rule keeps
+    /// (`FitReport::best_by`), so a table can be rebuilt under either rule.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub test_by: Vec<SelectedTest>,
+}
+
+/// The test evaluation of one selection rule's model.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SelectedTest {
+    pub selection: Selection,
+    pub epoch: usize,
+    pub test: EvalJson,
+}
+
+impl TrainSummary {
+    /// The test numbers of the model that `selection` keeps (`None`: the run's own rule).
+    pub fn test_under(&self, selection: Option<Selection>) -> Option<&EvalJson> {
+        let own = self.fit.as_ref().map(|f| f.selection);
+        match selection {
+            None => self.test.as_ref(),
+            Some(s) if Some(s) == own => self.test.as_ref(),
+            Some(s) => self
+                .test_by
+                .iter()
+                .find(|t| t.selection == s)
+                .map(|t| &t.test),
+        }
+    }
+
+    /// The best epoch under `selection` (`None`: the run's own rule).
+    pub fn best_epoch_under(&self, selection: Option<Selection>) -> Option<usize> {
+        let fit = self.fit.as_ref()?;
+        match selection {
+            None => Some(fit.best_epoch),
+            Some(s) => fit
+                .best_by
+                .iter()
+                .find(|b| b.selection == s)
+                .map(|b| b.epoch),
+        }
+    }
 }
 
 /// Options of one `train`.
@@ -296,6 +339,7 @@ impl ModelVisitor for TrainVisit<'_> {
                     wall_s: train_s,
                     epoch_s: 0.0,
                     data: source,
+                    test_by: Vec::new(),
                 };
                 write_atomic(
                     &a.run_dir.join("summary.json"),
@@ -321,6 +365,28 @@ impl ModelVisitor for TrainVisit<'_> {
             exp.data.dataset(),
             &format!("{}/test", exp.data.split()),
         );
+        let mut test_by = Vec::new();
+        for other in report
+            .best_by
+            .iter()
+            .filter(|b| b.selection != report.selection)
+        {
+            let t = if other.epoch == report.best_epoch {
+                test.clone()
+            } else {
+                let m = sswnp::train::load_module_checked(best.clone(), &other.model)?;
+                M::evaluate(&m, &data.test, &req, a.device)?.named(
+                    M::NAME,
+                    exp.data.dataset(),
+                    &format!("{}/test", exp.data.split()),
+                )
+            };
+            test_by.push(SelectedTest {
+                selection: other.selection,
+                epoch: other.epoch,
+                test: t,
+            });
+        }
         let s = TrainSummary {
             fit: Some(report.clone()),
             diverged: None,
@@ -328,6 +394,7 @@ impl ModelVisitor for TrainVisit<'_> {
             wall_s: start.elapsed().as_secs_f64(),
             epoch_s,
             data: source,
+            test_by,
         };
         write_atomic(
             &a.run_dir.join("summary.json"),
@@ -349,6 +416,15 @@ impl ModelVisitor for TrainVisit<'_> {
         );
         println!("[{}] run directory: {}", a.label, a.run_dir.display());
         Ok(s)
+    }
+}
+
+/// `--selection`: `loss` or `min-ade`.
+pub fn parse_selection(s: &str) -> Result<Selection, String> {
+    match s {
+        "loss" => Ok(Selection::ValidLoss),
+        "min-ade" => Ok(Selection::ValidMinAde),
+        _ => Err(format!("`{s}`: expected loss or min-ade")),
     }
 }
 
@@ -377,6 +453,9 @@ pub enum EvalSource {
     Run(PathBuf),
     /// A run directory's checkpoint after `epoch` (`checkpoint/model-<epoch>.bpk`).
     RunEpoch { dir: PathBuf, epoch: usize },
+    /// The model a run directory keeps under a selection rule (`best-valid-loss.bpk`,
+    /// `best-valid-min-ade.bpk`).
+    RunSelected { dir: PathBuf, selection: Selection },
     /// Official weights of a registered model on a data split.
     Checkpoint {
         model: String,
@@ -420,14 +499,27 @@ fn run_weights(dir: &Path, epoch: Option<usize>) -> Result<PathBuf> {
 /// `eval`: one result per test-noise level.
 pub fn eval(a: &EvalArgs, device: &Device) -> Result<Vec<EvalJson>> {
     let (model_spec, exp_data, weights, official, sswnp) = match &a.source {
-        EvalSource::Run(dir) | EvalSource::RunEpoch { dir, .. } => {
+        EvalSource::Run(dir)
+        | EvalSource::RunEpoch { dir, .. }
+        | EvalSource::RunSelected { dir, .. } => {
             let exp = crate::experiment::load(&dir.join("config.ron"))?;
-            let epoch = match &a.source {
-                EvalSource::RunEpoch { epoch, .. } => Some(*epoch),
-                _ => None,
+            let weights = match &a.source {
+                EvalSource::RunEpoch { epoch, .. } => run_weights(dir, Some(*epoch))?,
+                EvalSource::RunSelected { selection, .. } => {
+                    let w = dir.join(selection.file_name());
+                    if !w.exists() {
+                        bail!(
+                            "{}: no such file; runs trained before both rules' models were kept, \
+                             or with valid_k 0 (no minADE rule), have only best.bpk",
+                            w.display()
+                        );
+                    }
+                    w
+                }
+                _ => run_weights(dir, None)?,
             };
             let sswnp = exp.sswnp_config()?;
-            (exp.model, exp.data, run_weights(dir, epoch)?, false, sswnp)
+            (exp.model, exp.data, weights, false, sswnp)
         }
         EvalSource::Checkpoint {
             model,
@@ -685,6 +777,17 @@ pub(crate) mod test_runs {
 
     /// `epochs` epochs of a synthetic config of `configs/` on 32 training scenes, in `dir`.
     fn tiny_train(dir: &Path, device: &Device, config: &str, epochs: usize) -> TrainSummary {
+        tiny_train_with(dir, device, config, epochs, |_| {})
+    }
+
+    /// [`tiny_train`] with the training section changed by `tweak`.
+    fn tiny_train_with(
+        dir: &Path,
+        device: &Device,
+        config: &str,
+        epochs: usize,
+        tweak: impl FnOnce(&mut sswnp::train::TrainingConfig),
+    ) -> TrainSummary {
         let text = std::fs::read_to_string(
             Path::new(env!("CARGO_MANIFEST_DIR"))
                 .join("../configs")
@@ -698,6 +801,7 @@ pub(crate) mod test_runs {
             s.test = 6;
         }
         exp.training.as_mut().unwrap().epochs = epochs;
+        tweak(exp.training.as_mut().unwrap());
         train(TrainArgs {
             exp: &exp,
             data_dir: dir,
@@ -753,6 +857,89 @@ pub(crate) mod test_runs {
             msg.contains("model-7.bpk") && msg.contains("[1, 2]"),
             "{msg}"
         );
+    }
+
+    /// Both selection rules' models are kept and tested: each rule's epoch is the minimum of
+    /// its own validation curve, `best.bpk` is the training rule's model, and the summary's
+    /// other-rule test numbers are that model's.
+    #[test]
+    fn both_selection_rules_are_kept_and_each_picks_its_curves_minimum() {
+        let device = Device::flex();
+        let tmp = tempfile::tempdir().unwrap();
+        let run = tmp.path().join("run");
+        let summary = tiny_train_with(&run, &device, "synthetic-gru.ron", 4, |t| {
+            t.selection = Selection::ValidMinAde;
+            t.valid_k = 5;
+        });
+        let fit = summary.fit.clone().unwrap();
+        assert_eq!(fit.selection, Selection::ValidMinAde);
+        let curves = sswnp::train::read_curves(&run);
+        let argmin = |metric: &str| {
+            let c = curves
+                .iter()
+                .find(|c| c.split == "valid" && c.metric == metric)
+                .unwrap_or_else(|| panic!("no valid {metric} curve"));
+            c.points
+                .iter()
+                .min_by(|a, b| a.value.total_cmp(&b.value))
+                .unwrap()
+                .epoch
+        };
+        let by = |sel| fit.best_by.iter().find(|b| b.selection == sel).unwrap();
+        assert_eq!(by(Selection::ValidLoss).epoch, argmin("Loss"));
+        assert_eq!(by(Selection::ValidMinAde).epoch, argmin("minADE@5"));
+        assert_eq!(fit.best_epoch, by(Selection::ValidMinAde).epoch);
+        let args = |source| EvalArgs {
+            source,
+            part: "test".into(),
+            // The training's seed: `train` tests with it.
+            req: EvalRequest {
+                seed: 42,
+                ..Default::default()
+            },
+            test_noise: vec![0.0],
+            save_predictions: None,
+            data_dir: run.clone(),
+        };
+        let of = |sel| {
+            eval(
+                &args(EvalSource::RunSelected {
+                    dir: run.clone(),
+                    selection: sel,
+                }),
+                &device,
+            )
+            .unwrap()[0]
+                .min_ade
+        };
+        let best = eval(&args(EvalSource::Run(run.clone())), &device).unwrap()[0].min_ade;
+        assert_eq!(best, of(Selection::ValidMinAde));
+        assert_eq!(summary.test.as_ref().unwrap().min_ade, best);
+        assert_eq!(
+            summary
+                .test_under(Some(Selection::ValidLoss))
+                .unwrap()
+                .min_ade,
+            of(Selection::ValidLoss)
+        );
+        assert_eq!(
+            summary.best_epoch_under(Some(Selection::ValidLoss)),
+            Some(by(Selection::ValidLoss).epoch)
+        );
+        // Without the metric there is no minADE rule to select by.
+        let mut bad = sswnp::train::TrainingConfig {
+            selection: Selection::ValidMinAde,
+            valid_k: 0,
+            ..Default::default()
+        };
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("selection")
+        );
+        bad.valid_k = 20;
+        assert!(bad.validate().is_ok());
     }
 
     /// Each epoch leaves a line in `epoch-times.csv`, and the summary's epoch time is their mean.

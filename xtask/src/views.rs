@@ -10,9 +10,9 @@
 //!
 //! Per window and repeat the training-mode loss (DropEdge, guided endpoints, outlier cut) is
 //! split into `r_loss` (the control-point GMM NLL) and `m_loss` (the refinement's MSE), the
-//! noisy view anchored at the clean last position ([`NoisyAnchor::Clean`], the default).
+//! noisy view anchored at the clean last position ([`DecoderAnchor::Clean`], the default).
 //!
-//! [`NoisyAnchor::Clean`]: sswnp_baselines::graph_tern::NoisyAnchor
+//! [`DecoderAnchor::Clean`]: sswnp_baselines::graph_tern::DecoderAnchor
 
 use std::path::PathBuf;
 

@@ -59,7 +59,7 @@
 //! 10. **SSWNP's noisy view** (no original exists): the wrapper adds `Φ` to the absolute observed
 //!    positions and the graph and displacements are rebuilt from them. The GMM targets, the
 //!    guided centre and the refinement's starting point are all measured from one anchor,
-//!    [`NoisyAnchor`] in [`GraphTernConfig`]: the clean last observed position (`Clean`, the
+//!    [`DecoderAnchor`] in [`GraphTernConfig`]: the clean last observed position (`Clean`, the
 //!    default: the noisy view only perturbs the network's input, as in the SSAGCN port) or the
 //!    noisy one (`Noisy`). The first version mixed them (targets from the clean point, the
 //!    refinement from the noisy one), which leaves the noisy view an endpoint error of
@@ -104,7 +104,7 @@ mod tests;
 use std::path::PathBuf;
 
 pub use eval::{EvalConfig, EvalReport, Protocol, evaluate, evaluate_checkpoint};
-pub use model::{GraphTern, GraphTernConfig, GraphTernLoss, NoisyAnchor, PackedObs, Refined};
+pub use model::{DecoderAnchor, GraphTern, GraphTernConfig, GraphTernLoss, PackedObs, Refined};
 pub use predictor::{GraphTernFeatures, SswnpDefaults, paper_sswnp_defaults};
 pub use train::GraphTernTrainingConfig;
 pub use weights::load_checkpoint;

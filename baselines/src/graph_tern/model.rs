@@ -4,6 +4,7 @@
 use std::sync::Arc;
 
 use burn::prelude::*;
+pub use sswnp::DecoderAnchor;
 
 use super::adjacency::{GroupAdjacency, RELATIONS};
 use super::draws::Draws;
@@ -58,27 +59,9 @@ pub struct GraphTernConfig {
     /// Refinement squared errors above this (m²) are dropped in training (outlier rejection).
     #[config(default = 1.0)]
     pub outlier_threshold: f64,
-    /// Where SSWNP's noisy view is anchored (see [`NoisyAnchor`]).
-    #[config(default = "NoisyAnchor::Clean")]
-    pub noisy_anchor: NoisyAnchor,
-}
-
-/// How the noisy view of SSWNP (`X̃ = X + Φ`) relates its prediction to the ground truth.
-///
-/// The original model anchors everything at the last observed position: the GMM targets and
-/// the guided-sampling centre are future displacements measured from it, and the refinement
-/// integrates the sampled displacements from it. On the noisy view that point is itself noisy.
-/// Measuring the targets from the clean point but integrating from the noisy one (the port's
-/// first version) leaves the noisy view an endpoint error of `Φ[T_obs−1]`, of order ω, that no
-/// model can remove; the two consistent choices are these.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum NoisyAnchor {
-    /// Targets and the refinement's starting point are both the **clean** last observed
-    /// position (the noisy view only changes the network's input, as in the SSAGCN port).
-    Clean,
-    /// Targets and the starting point are both the **noisy** last observed position (the
-    /// original run on noisy inputs, with the ground truth measured from where it starts).
-    Noisy,
+    /// Where SSWNP's noisy view is anchored (see [`DecoderAnchor`]).
+    #[config(default = "DecoderAnchor::Clean")]
+    pub noisy_anchor: DecoderAnchor,
 }
 
 /// Graph-TERN: the control-point branch (ST-MRGCN → 6 `epcnn` → 3 GMMs of 8 components) and
@@ -111,7 +94,7 @@ pub struct GraphTern {
     pub outlier_threshold: f64,
     /// Anchoring of SSWNP's noisy view.
     #[module(skip)]
-    pub noisy_anchor: NoisyAnchor,
+    pub noisy_anchor: DecoderAnchor,
 }
 
 impl GraphTernConfig {
@@ -388,7 +371,7 @@ impl GraphTern {
     }
 
     /// [`Self::refine`] integrating the endpoints from `anchor` instead of the observation's
-    /// own last position (SSWNP's noisy view with [`NoisyAnchor::Clean`]).
+    /// own last position (SSWNP's noisy view with [`DecoderAnchor::Clean`]).
     ///
     /// # Shapes
     /// - `anchor`: `[P, 2]`
@@ -478,7 +461,7 @@ impl GraphTern {
     /// - `features`: `F`, `[1, 16, T_obs, P]`
     /// - `anchor`: the reference of future displacements and the starting point of the
     ///   refinement (the view's own last observed position, or the clean one for SSWNP's noisy
-    ///   view with [`NoisyAnchor::Clean`]), `[P, 2]`
+    ///   view with [`DecoderAnchor::Clean`]), `[P, 2]`
     /// - `future`: ground truth, absolute, `[P, T_pred, 2]`
     pub fn loss_from_features<R: Draws>(
         &self,

@@ -13,7 +13,7 @@
 //! SSWNP's noisy view: the wrapper adds `Φ` to the absolute observed positions; `encode`
 //! rebuilds displacements and the graph from them, so `fe(X̃)` sees the noisy graph. The
 //! anchor (the reference of the GMM targets and the guided centre, and the refinement's
-//! starting point) is the same point for both, chosen by [`NoisyAnchor`]: with `Clean` (the
+//! starting point) is the same point for both, chosen by [`DecoderAnchor`]: with `Clean` (the
 //! default) [`Predictor::encode_views`] carries the clean last observed position into the noisy
 //! features; with `Noisy` the noisy view keeps its own (noisy) last position.
 
@@ -25,7 +25,7 @@ use sswnp::{Observed, Predictor, SceneBatch, Target};
 use super::augment::{apply_transforms, draw_transforms};
 use super::draws::DeviceDraws;
 use super::layout::Layout;
-use super::model::{GraphTern, NoisyAnchor, PackedObs};
+use super::model::{DecoderAnchor, GraphTern, PackedObs};
 
 /// What [`GraphTern::encode`](Predictor::encode) hands to `decode` and `loss`.
 #[derive(Clone, Debug)]
@@ -35,7 +35,7 @@ pub struct GraphTernFeatures {
     /// `Θ_fe` output `F`, `[1, 16, T_obs, P]`.
     pub fe: Tensor<4>,
     /// The reference of future displacements and the refinement's starting point: this view's
-    /// last observed position, or for SSWNP's noisy view the clean one ([`NoisyAnchor`]),
+    /// last observed position, or for SSWNP's noisy view the clean one ([`DecoderAnchor`]),
     /// `[P, 2]`.
     pub anchor: Tensor<2>,
     /// Training mode.
@@ -183,6 +183,10 @@ impl Predictor for GraphTern {
         sswnp::LossReduction::SumOverScenes
     }
 
+    fn keeps_clean_anchor(&self) -> bool {
+        self.noisy_anchor == DecoderAnchor::Clean
+    }
+
     fn encode_views(
         &self,
         clean: &Observed,
@@ -190,7 +194,7 @@ impl Predictor for GraphTern {
     ) -> (GraphTernFeatures, GraphTernFeatures) {
         let c = self.encode(clean);
         let mut n = self.encode(noisy);
-        if self.noisy_anchor == NoisyAnchor::Clean {
+        if self.noisy_anchor == DecoderAnchor::Clean {
             n.anchor = c.anchor.clone();
         }
         (c, n)

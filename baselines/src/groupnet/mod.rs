@@ -83,7 +83,7 @@ pub mod weights;
 mod tests;
 
 pub use eval::{NbaErrors, evaluate};
-pub use model::{AGENTS, GroupNet, GroupNetConfig, GroupNetFeatures, GroupNetLoss, NoisyAnchor};
+pub use model::{AGENTS, DecoderAnchor, GroupNet, GroupNetConfig, GroupNetFeatures, GroupNetLoss};
 pub use predictor::{PAPER_LAMBDA, PAPER_OMEGA};
 pub use train::training_config;
 pub use weights::{load_state_dict, read_safetensors};

@@ -7,6 +7,7 @@
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
+pub use sswnp::DecoderAnchor;
 
 use super::decoder::{Decoder, DecoderConfig};
 use super::draws::Draws;
@@ -18,18 +19,6 @@ use crate::common::linear::linear_rows;
 /// Agents per scene: ten players and the ball. The original hard-codes 11 (the category
 /// one-hot and `agent_num = 11` in the future encoder).
 pub const AGENTS: usize = 11;
-
-/// Where the decoder of the *noisy* SSWNP view is anchored (spec §8, step 4).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum NoisyAnchor {
-    /// The noisy last observed position `x̃_4` (the literal reading: the noisy past is simply
-    /// the model's input). Leaves an error of order ω against the clean future.
-    #[default]
-    Noisy,
-    /// The clean last observed position `x_4`; everything else of the noisy view stays noisy.
-    Clean,
-}
 
 /// Configuration of [`GroupNet`]; defaults are `train_hyper_nba.py`'s.
 #[derive(Config, Debug)]
@@ -65,8 +54,8 @@ pub struct GroupNetConfig {
     #[config(default = 0.1)]
     pub dropout: f64,
     /// SSWNP only: the noisy view's decoder anchor (compared on validation).
-    #[config(default = "NoisyAnchor::Noisy")]
-    pub noisy_anchor: NoisyAnchor,
+    #[config(default = "DecoderAnchor::Noisy")]
+    pub noisy_anchor: DecoderAnchor,
 }
 
 /// GroupNet (Xu et al., CVPR 2022) for NBA scenes of [`AGENTS`] agents.
@@ -100,7 +89,7 @@ pub struct GroupNetSettings {
     /// Variety-loss samples.
     pub diverse_samples: usize,
     /// Noisy view's anchor.
-    pub noisy_anchor: NoisyAnchor,
+    pub noisy_anchor: DecoderAnchor,
 }
 
 impl GroupNetConfig {
@@ -184,7 +173,7 @@ impl GroupNet {
     }
 
     /// Sets the noisy view's anchor (a setting, not a parameter).
-    pub fn with_noisy_anchor(mut self, anchor: NoisyAnchor) -> Self {
+    pub fn with_noisy_anchor(mut self, anchor: DecoderAnchor) -> Self {
         self.settings.noisy_anchor = anchor;
         self
     }

@@ -16,7 +16,7 @@ use burn::prelude::*;
 use sswnp::{Observed, Predictor, Target};
 
 use super::draws::DeviceDraws;
-use super::model::{AGENTS, GroupNet, GroupNetFeatures, NoisyAnchor};
+use super::model::{AGENTS, DecoderAnchor, GroupNet, GroupNetFeatures};
 
 /// SSWNP's ω (pseudo-metres) and λ for GroupNet on NBA (SSWNP paper).
 pub const PAPER_OMEGA: f64 = 0.05;
@@ -66,6 +66,10 @@ impl Predictor for GroupNet {
         false
     }
 
+    fn keeps_clean_anchor(&self) -> bool {
+        self.settings().noisy_anchor == DecoderAnchor::Clean
+    }
+
     fn encode_views(
         &self,
         clean: &Observed,
@@ -89,8 +93,8 @@ impl Predictor for GroupNet {
             agents: n,
         };
         let noisy_anchor = match self.settings().noisy_anchor {
-            NoisyAnchor::Noisy => split3(&f.anchor, a..2 * a, 1),
-            NoisyAnchor::Clean => clean_f.anchor.clone(),
+            DecoderAnchor::Noisy => split3(&f.anchor, a..2 * a, 1),
+            DecoderAnchor::Clean => clean_f.anchor.clone(),
         };
         let noisy_f = GroupNetFeatures {
             past_feature: split2(&f.past_feature, a..2 * a),

@@ -9,7 +9,7 @@ use sswnp::{Predictor, Scene, SceneBatcher, SswnpConfig};
 
 use super::draws::DeviceDraws;
 use super::interaction::{hyper_incidence, pairwise_incidence};
-use super::model::{GroupNetConfig, NoisyAnchor};
+use super::model::{DecoderAnchor, GroupNetConfig};
 use super::{PAPER_LAMBDA, PAPER_OMEGA, PARAMS};
 
 fn floats<const D: usize>(t: Tensor<D>) -> Vec<f32> {
@@ -203,7 +203,7 @@ fn noisy_view_anchor_is_a_setting() {
     let noisy = batch
         .observed
         .with_past(batch.observed.past.clone().add_scalar(0.5));
-    for (anchor, shift) in [(NoisyAnchor::Noisy, 0.5f32), (NoisyAnchor::Clean, 0.0)] {
+    for (anchor, shift) in [(DecoderAnchor::Noisy, 0.5f32), (DecoderAnchor::Clean, 0.0)] {
         let model = GroupNetConfig::new()
             .with_noisy_anchor(anchor)
             .init(&device);

@@ -48,6 +48,11 @@ impl Predictor for Ssagcn {
         self.trajectory_loss(features, target)
     }
 
+    // `encode_views` carries the clean anchor into the noisy view.
+    fn keeps_clean_anchor(&self) -> bool {
+        true
+    }
+
     // One pass for both views: their graphs are shared.
     fn separate_views(&self) -> bool {
         false

@@ -133,6 +133,38 @@ impl LrSchedule {
     }
 }
 
+/// Which epoch's model a run keeps as `best.bpk`, and what early stopping watches.
+///
+/// Both rules' models are kept whichever is selected (`best-valid-loss.bpk`,
+/// `best-valid-min-ade.bpk`, the latter when `valid_k > 0`), so a table can be rebuilt under
+/// the other rule without retraining.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Selection {
+    /// The lowest validation loss (`L_tp` of the clean view): the originals' rule.
+    #[default]
+    ValidLoss,
+    /// The lowest validation `minADE@K`, `K = valid_k` (needs `valid_k > 0`).
+    ValidMinAde,
+}
+
+impl Selection {
+    /// The file in a run directory that holds this rule's model.
+    pub fn file_name(self) -> &'static str {
+        match self {
+            Self::ValidLoss => "best-valid-loss.bpk",
+            Self::ValidMinAde => "best-valid-min-ade.bpk",
+        }
+    }
+
+    /// Short name for tables and flags (`loss`, `min-ade`).
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::ValidLoss => "loss",
+            Self::ValidMinAde => "min-ade",
+        }
+    }
+}
+
 /// How a model is trained: everything but the model and the data.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -155,8 +187,11 @@ pub struct TrainingConfig {
     /// Clip the global gradient norm (all parameters together, PyTorch's `clip_grad_norm_`)
     /// to this value before the optimiser step (none: no clipping).
     pub grad_clip_global_norm: Option<f32>,
-    /// Stop when the validation loss has not improved for this many epochs (none: never).
+    /// Stop when the selection metric ([`selection`](Self::selection)) has not improved for
+    /// this many epochs (none: never).
     pub early_stopping_patience: Option<usize>,
+    /// Which epoch is kept as `best.bpk` and watched by early stopping.
+    pub selection: Selection,
     /// Samples per agent for the validation `minADE@K`/`minFDE@K` metrics (0: off).
     pub valid_k: usize,
     /// Shuffle the training scenes every epoch.
@@ -185,6 +220,7 @@ impl Default for TrainingConfig {
             grad_clip_norm: None,
             grad_clip_global_norm: None,
             early_stopping_patience: None,
+            selection: Selection::ValidLoss,
             valid_k: 20,
             shuffle: true,
             seed: 42,
@@ -264,6 +300,7 @@ impl TrainingConfig {
             grad_clip_norm: None,
             grad_clip_global_norm: None,
             early_stopping_patience: None,
+            selection: Selection::ValidLoss,
             valid_k: 0,
             shuffle,
             seed,
@@ -344,6 +381,12 @@ impl TrainingConfig {
                 "cannot be combined with grad_accumulation > 1 (it would clip each batch, not the accumulated step); use grad_clip_norm or grad_accumulation = 1",
             );
         }
+        if self.selection == Selection::ValidMinAde && self.valid_k == 0 {
+            return bad(
+                "selection",
+                "ValidMinAde needs the validation minADE@K: set valid_k > 0",
+            );
+        }
         if self.early_stopping_patience == Some(0) {
             return bad("early_stopping_patience", "must be >= 1 when set");
         }
@@ -387,10 +430,17 @@ pub struct FitOptions {
 /// What a finished run reports (also written to `<dir>/report.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FitReport {
-    /// 1-based epoch of the lowest validation loss.
+    /// 1-based epoch of the selected model ([`TrainingConfig::selection`]).
     pub best_epoch: usize,
-    /// That loss.
+    /// The validation loss of that epoch.
     pub best_valid_loss: f64,
+    /// The rule that chose `best_epoch`.
+    #[serde(default)]
+    pub selection: Selection,
+    /// The best epoch under each rule and its value, whichever was selected (the minADE rule
+    /// only when `valid_k > 0`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub best_by: Vec<BestBy>,
     /// Last epoch that completed.
     pub last_epoch: usize,
     /// The epoch the run resumed after, if it resumed.
@@ -410,6 +460,33 @@ pub struct FitReport {
     /// continued after [`resumed_after`](Self::resumed_after) instead).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub skipped_checkpoints: Vec<SkippedCheckpoint>,
+}
+
+/// The best epoch of a run under one [`Selection`] rule.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BestBy {
+    /// The rule.
+    pub selection: Selection,
+    /// 1-based epoch.
+    pub epoch: usize,
+    /// The rule's metric at that epoch (validation loss or minADE@K, metres).
+    pub value: f64,
+    /// Where that epoch's model was saved.
+    pub model: PathBuf,
+}
+
+/// The name of the validation `minADE@K` curve that [`Selection::ValidMinAde`] reads.
+pub fn valid_min_ade_metric(k: usize) -> String {
+    format!("minADE@{k}")
+}
+
+/// The lowest finite value of a validation curve, with its epoch (ties: the earliest).
+fn lowest(values: &[(usize, f64)]) -> Option<(usize, f64)> {
+    values
+        .iter()
+        .copied()
+        .filter(|(_, v)| v.is_finite())
+        .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)))
 }
 
 /// The newest epoch that has a complete model + optimiser + scheduler checkpoint in `dir`
@@ -579,22 +656,53 @@ pub fn fit<P: Predictor>(
         .with_application_logger(None)
         .with_interrupter(interrupter)
         .num_epochs(cfg.epochs);
+    let valid_ade = DisplacementMetric::ade(cfg.valid_k, MinReduction::PerAgent);
     if cfg.valid_k > 0 {
         training = training
-            .metric_valid_numeric(DisplacementMetric::ade(cfg.valid_k, MinReduction::PerAgent))
+            .metric_valid_numeric(valid_ade.clone())
             .metric_valid_numeric(DisplacementMetric::fde(cfg.valid_k, MinReduction::PerAgent));
     }
-    if cfg.grad_accumulation > 1 {
-        training = training.grads_accumulation(cfg.grad_accumulation);
-    }
-    if let Some(n) = cfg.early_stopping_patience {
-        training = training.early_stopping(MetricEarlyStoppingStrategy::new(
+    // burn-train's default (the last two epochs and the lowest validation loss), plus the
+    // lowest validation minADE@K, so that both rules' models are on disk at the end.
+    let mut keep = burn::train::checkpoint::ComposedCheckpointingStrategy::builder()
+        .add(burn::train::checkpoint::KeepLastNCheckpoints::new(2))
+        .add(burn::train::checkpoint::MetricCheckpointingStrategy::new(
             &LossMetric::new(),
             Aggregate::Mean,
             Direction::Lowest,
             Split::Valid,
-            StoppingCondition::NoImprovementSince { n_epochs: n },
         ));
+    if cfg.valid_k > 0 {
+        keep = keep.add(burn::train::checkpoint::MetricCheckpointingStrategy::new(
+            &valid_ade,
+            Aggregate::Mean,
+            Direction::Lowest,
+            Split::Valid,
+        ));
+    }
+    training = training.with_checkpointing_strategy(keep.build());
+    if cfg.grad_accumulation > 1 {
+        training = training.grads_accumulation(cfg.grad_accumulation);
+    }
+    if let Some(n) = cfg.early_stopping_patience {
+        let condition = StoppingCondition::NoImprovementSince { n_epochs: n };
+        let stop = match cfg.selection {
+            Selection::ValidLoss => MetricEarlyStoppingStrategy::new(
+                &LossMetric::new(),
+                Aggregate::Mean,
+                Direction::Lowest,
+                Split::Valid,
+                condition,
+            ),
+            Selection::ValidMinAde => MetricEarlyStoppingStrategy::new(
+                &valid_ade,
+                Aggregate::Mean,
+                Direction::Lowest,
+                Split::Valid,
+                condition,
+            ),
+        };
+        training = training.early_stopping(stop);
     }
     if let Some(e) = resume_from {
         training = training.checkpoint(e);
@@ -613,27 +721,54 @@ pub fn fit<P: Predictor>(
     }
 
     let losses = curves::epoch_values(&dir, "valid", "Loss");
-    let (best_epoch, best_valid_loss) = losses
-        .iter()
-        .copied()
-        .filter(|(_, v)| v.is_finite())
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .ok_or_else(|| TrainError::Learner("no finite validation loss was logged".into()))?;
     let last_epoch = losses.iter().map(|(e, _)| *e).max().unwrap_or(0);
-    let ck = dir
-        .join("checkpoint")
-        .join(format!("model-{best_epoch}.bpk"));
-    let best = load_module_checked(result.model.to_device(device), &ck)?;
+    let mut rules = vec![(Selection::ValidLoss, losses.clone())];
+    if cfg.valid_k > 0 {
+        let ades = curves::epoch_values(&dir, "valid", &valid_min_ade_metric(cfg.valid_k));
+        rules.push((Selection::ValidMinAde, ades));
+    }
+    let trained = result.model.to_device(device);
+    let mut best_by = Vec::new();
+    let mut best = None;
+    for (rule, values) in rules {
+        let Some((epoch, value)) = lowest(&values) else {
+            if rule == cfg.selection {
+                return Err(TrainError::Learner(format!(
+                    "no finite validation {} was logged",
+                    match rule {
+                        Selection::ValidLoss => "loss".to_string(),
+                        Selection::ValidMinAde => valid_min_ade_metric(cfg.valid_k),
+                    }
+                )));
+            }
+            continue;
+        };
+        let ck = dir.join("checkpoint").join(format!("model-{epoch}.bpk"));
+        let model = load_module_checked(trained.clone(), &ck)?;
+        let path = dir.join(rule.file_name());
+        save_model(&model, &path)?;
+        if rule == cfg.selection {
+            save_model(&model, &dir.join("best.bpk"))?;
+            best = Some((epoch, model));
+        }
+        best_by.push(BestBy {
+            selection: rule,
+            epoch,
+            value,
+            model: path,
+        });
+    }
+    let (best_epoch, best) = best.expect("the selected rule was handled above");
+    let best_valid_loss = losses
+        .iter()
+        .find(|(e, _)| *e == best_epoch)
+        .map_or(f64::NAN, |(_, v)| *v);
     let best_model = dir.join("best.bpk");
-    best.clone()
-        .save_file(&best_model)
-        .map_err(|e| TrainError::Checkpoint {
-            path: best_model.clone(),
-            message: e.to_string(),
-        })?;
     let report = FitReport {
         best_epoch,
         best_valid_loss,
+        selection: cfg.selection,
+        best_by,
         last_epoch,
         resumed_after: resume_from,
         stopped_early: last_epoch < cfg.epochs,
@@ -646,6 +781,16 @@ pub fn fit<P: Predictor>(
     let json = serde_json::to_string_pretty(&report).expect("report serialises");
     std::fs::write(&path, json).map_err(|source| TrainError::Io { path, source })?;
     Ok((best, report))
+}
+
+fn save_model<M: Module>(model: &M, path: &Path) -> Result<(), TrainError> {
+    model
+        .clone()
+        .save_file(path)
+        .map_err(|e| TrainError::Checkpoint {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
 }
 
 #[cfg(test)]

@@ -24,12 +24,13 @@ impl<P: Predictor> TrainStep for Sswnp<P> {
         let scenes = batch.scenes();
         let (epoch, step) = batch.step_index.unwrap_or((0, 0));
         let lambda = self.settings().lambda;
+        let per_view = self.settings().per_view();
         let mut acc = GradientsAccumulator::<Self>::new();
         let mut bad: Option<NonFiniteTerm> = None;
         // Detached values of the parts' terms, for the logged losses.
         let (mut clean, mut noisy, mut ss) = (None, None, Vec::new());
         self.train_by_view(batch, |part| {
-            let total = part.total(lambda);
+            let total = part.total(lambda, per_view);
             if self.guard.is_some() {
                 bad = first_non_finite_part(&part, &total);
                 if bad.is_some() {
@@ -73,7 +74,7 @@ impl<P: Predictor> TrainStep for Sswnp<P> {
         let nan = || Tensor::<1>::from_floats([f32::NAN], &device);
         let clean = clean.unwrap_or_else(nan);
         let sup = match noisy {
-            Some(n) => clean.clone() + n,
+            Some(n) => (clean.clone() + n).mul_scalar(per_view),
             None if skipped && self.settings().consistency => nan(),
             None => clean.clone(),
         };

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use sswnp::train::TrainingConfig;
 use sswnp::{Scene, Sswnp};
 use sswnp_baselines::graph_tern::{
-    self, GraphTern, GraphTernConfig, GraphTernTrainingConfig, NoisyAnchor,
+    self, DecoderAnchor, GraphTern, GraphTernConfig, GraphTernTrainingConfig,
 };
 
 use super::{DataShape, EvalRequest, Model};
@@ -22,8 +22,8 @@ pub struct GraphTernSpec {
     pub hidden: usize,
     /// Mixture components per control point (the original: 8).
     pub mixtures: usize,
-    /// Anchoring of SSWNP's noisy view (`Clean` or `Noisy`, see `graph_tern::NoisyAnchor`).
-    pub noisy_anchor: NoisyAnchor,
+    /// Anchoring of SSWNP's noisy view (`Clean` or `Noisy`, see `graph_tern::DecoderAnchor`).
+    pub noisy_anchor: DecoderAnchor,
 }
 
 impl Default for GraphTernSpec {

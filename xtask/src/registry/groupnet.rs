@@ -8,18 +8,26 @@ use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 use sswnp::train::TrainingConfig;
 use sswnp::{Scene, Sswnp};
-use sswnp_baselines::groupnet::{self, GroupNet, GroupNetConfig, NoisyAnchor};
+use sswnp_baselines::groupnet::{self, DecoderAnchor, GroupNet, GroupNetConfig};
 
 use super::{DataShape, EvalRequest, Model};
 use crate::report::{EvalJson, HorizonJson};
 
 /// Settings of GroupNet in an experiment config (the rest is the original's).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GroupNetSpec {
     /// SSWNP only: where the noisy view's decoder is anchored (`Noisy`: the noisy last
     /// observed position, the literal reading; `Clean`: the clean one).
-    pub noisy_anchor: NoisyAnchor,
+    pub noisy_anchor: DecoderAnchor,
+}
+
+impl Default for GroupNetSpec {
+    fn default() -> Self {
+        Self {
+            noisy_anchor: DecoderAnchor::Noisy,
+        }
+    }
 }
 
 /// Registry entry.
