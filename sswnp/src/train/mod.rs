@@ -6,7 +6,9 @@
 //! <dir>/train/epoch-<N>/<metric>.log   learning curves (one line per batch, last line = epoch)
 //! <dir>/valid/epoch-<N>/<metric>.log
 //! <dir>/checkpoint/{model,optim,scheduler}-<N>.bpk   every epoch (the last two + the best kept)
-//! <dir>/best.bpk                        the model of the lowest validation loss
+//! <dir>/best.bpk                        the selected model (`TrainingConfig::selection`)
+//! <dir>/best-valid-loss.bpk             the lowest validation loss's model
+//! <dir>/best-valid-min-ade.bpk          the lowest validation minADE@K's (when `valid_k > 0`)
 //! <dir>/report.json                     FitReport
 //! ```
 
