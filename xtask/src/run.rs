@@ -156,6 +156,9 @@ pub fn train(a: TrainArgs<'_>) -> Result<TrainSummary> {
     let exp = a.exp.clone().resolved()?;
     std::fs::create_dir_all(a.run_dir)
         .with_context(|| format!("creating {}", a.run_dir.display()))?;
+    // Held until this function returns: a second process on the same directory (e.g.
+    // `reproduce` started twice) would interleave its epochs and checkpoints with ours.
+    let _lock = lock_run_dir(a.run_dir)?;
     let ron_path = a.run_dir.join("config.ron");
     refuse_other_config(a.run_dir, &exp, a.resume)?;
     // A stale summary must not describe this run if it is interrupted.
@@ -178,6 +181,34 @@ pub fn train(a: TrainArgs<'_>) -> Result<TrainSummary> {
         data,
         a: &a,
     })
+}
+
+/// The file whose exclusive lock marks a run directory as being trained.
+pub const LOCK_FILE: &str = "train.lock";
+
+/// Takes the run directory's training lock, or fails naming the directory when another
+/// process holds it. The operating system releases it when the file is closed or the process
+/// ends, so a killed run never leaves a stale lock behind.
+pub fn lock_run_dir(run_dir: &Path) -> Result<std::fs::File> {
+    let path = run_dir.join(LOCK_FILE);
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .with_context(|| format!("opening {}", path.display()))?;
+    match file.try_lock() {
+        Ok(()) => Ok(file),
+        Err(std::fs::TryLockError::WouldBlock) => bail!(
+            "{}: another process is training this run directory (it holds {}); wait for it \
+             to finish or stop it, then run again",
+            run_dir.display(),
+            path.display()
+        ),
+        Err(std::fs::TryLockError::Error(e)) => {
+            Err(e).with_context(|| format!("locking {}", path.display()))
+        }
+    }
 }
 
 /// One line of `<run dir>/epoch-times.csv`: the wall time of one epoch, training and
@@ -959,6 +990,43 @@ pub(crate) mod test_runs {
             "{} vs {mean}",
             summary.epoch_s
         );
+    }
+
+    /// While one process trains a run directory, a second `train` on it is refused with an
+    /// error naming the directory, and the first run's files are left as they were.
+    #[test]
+    fn a_run_directory_is_trained_by_one_process_at_a_time() {
+        let device = Device::flex();
+        let tmp = tempfile::tempdir().unwrap();
+        let run = tmp.path().join("run");
+        tiny_run(&run, &device);
+        let summary = std::fs::read_to_string(run.join("summary.json")).unwrap();
+        let exp = crate::experiment::load(&run.join("config.ron")).unwrap();
+        // The lock of a training in progress (another process's, as far as `train` can tell:
+        // the lock is per open file).
+        let held = lock_run_dir(&run).unwrap();
+        let e = train(TrainArgs {
+            exp: &exp,
+            data_dir: &run,
+            run_dir: &run,
+            resume: true,
+            device: &device,
+            label: "test-run".into(),
+            lines: true,
+            kill_after_epoch: None,
+        })
+        .unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(
+            msg.contains("another process is training") && msg.contains(&run.display().to_string()),
+            "{msg}"
+        );
+        assert_eq!(
+            std::fs::read_to_string(run.join("summary.json")).unwrap(),
+            summary
+        );
+        drop(held);
+        assert!(lock_run_dir(&run).is_ok(), "released with its file");
     }
 
     /// A run directory with results of one config is never trained over with another.

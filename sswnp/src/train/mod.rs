@@ -425,7 +425,9 @@ pub struct FitOptions {
     pub dir: PathBuf,
     /// Continue from the last complete epoch's checkpoint in `dir`, if there is one.
     pub resume: bool,
-    /// Renderer; `None` lets burn-train choose (the TUI dashboard on a terminal).
+    /// Renderer; `None`: burn-train's dashboard when standard output is a terminal, else one
+    /// line per epoch on standard output ([`EpochLogRenderer`]; burn-train's own fallback
+    /// prints hundreds of raw progress lines an epoch into a pipe).
     pub renderer: Option<Box<dyn MetricsRenderer>>,
 }
 
@@ -709,8 +711,18 @@ pub fn fit<P: Predictor>(
     if let Some(e) = resume_from {
         training = training.checkpoint(e);
     }
-    if let Some(r) = opts.renderer {
-        training = training.renderer(r);
+    match opts.renderer {
+        Some(r) => training = training.renderer(r),
+        None if !std::io::IsTerminal::is_terminal(&std::io::stdout()) => {
+            let label = dir
+                .file_name()
+                .map_or_else(|| "train".into(), |n| n.to_string_lossy().into_owned());
+            training = training.renderer(Box::new(EpochLogRenderer::new(
+                Box::new(std::io::stdout()),
+                label,
+            )));
+        }
+        None => {}
     }
 
     ad.seed(cfg.seed);
