@@ -10,8 +10,8 @@ use crate::scene::{Observed, SceneBatch, Target};
 /// `L_tp` ([`loss`](Predictor::loss)).
 ///
 /// [`crate::Sswnp`] wraps any `Predictor` and adds the noisy view, the consistency loss and the
-/// noise-prediction head. Only four methods are required; the hooks have defaults that suit most
-/// models.
+/// noise-prediction head. Five methods are required (`feature_dim`, `encode`, `agent_features`,
+/// `decode`, `loss`); the hooks have defaults that suit most models.
 ///
 /// `encode` sees only the [`Observed`] past, never the future: that is how the "no value after
 /// `t_obs` reaches a model input" invariant is kept by the types. A model that needs the

@@ -321,9 +321,10 @@ impl ModelVisitor for TrainVisit<'_> {
         let source = data.source.clone();
         let training = exp.training();
         let ad = a.device.clone().autodiff();
-        ad.seed(training.seed);
-        let p = M::build(spec, data.shape, &ad)?;
-        let model = exp.sswnp_config()?.init(p, data.shape.t_obs, &ad)?;
+        let model = training.seeded(&ad, |ad| -> Result<_> {
+            let p = M::build(spec, data.shape, ad)?;
+            Ok(exp.sswnp_config()?.init(p, data.shape.t_obs, ad)?)
+        })?;
         let renderer: Option<Box<dyn burn::train::renderer::MetricsRenderer>> =
             if std::io::stdout().is_terminal() && !a.lines && a.kill_after_epoch.is_none() {
                 None

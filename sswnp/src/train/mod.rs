@@ -310,6 +310,19 @@ impl TrainingConfig {
         }
     }
 
+    /// Builds a model with the device seeded from [`seed`](Self::seed) first, so that the
+    /// seed covers the initial weights too. Burn draws initial weights from the device's RNG
+    /// when a module is built (and [`SswnpConfig::init`](crate::SswnpConfig::init)
+    /// materialises them), so a model built before the device is seeded starts from other
+    /// weights on every run; [`fit`] seeds the device again before the first step, which
+    /// covers everything after.
+    ///
+    /// `device` is the device the model is built on (for training, the autodiff one).
+    pub fn seeded<M>(&self, device: &Device, build: impl FnOnce(&Device) -> M) -> M {
+        device.seed(self.seed);
+        build(device)
+    }
+
     /// Checks every field.
     pub fn validate(&self) -> Result<(), TrainError> {
         let bad = |field, reason: &str| {
@@ -499,10 +512,13 @@ pub fn last_checkpoint(dir: &Path) -> Option<usize> {
     complete_checkpoint_epochs(dir).last().copied()
 }
 
-/// Trains `model` on `train`, validating on `valid` every epoch, and returns the model of the
-/// best validation loss (on the inner, non-autodiff device) with its report.
+/// Trains `model` on `train`, validating on `valid` every epoch, and returns the selected
+/// model ([`TrainingConfig::selection`]; on the inner, non-autodiff device) with its report.
 ///
 /// `device` is the inner device (e.g. `Device::flex()`); training runs on its autodiff version.
+/// Build `model` through [`TrainingConfig::seeded`] (or seed the device with `cfg.seed`
+/// before building it) for the seed to cover its initial weights: `fit` cannot reseed weights
+/// that were already drawn.
 pub fn fit<P: Predictor>(
     model: Sswnp<P>,
     train: Arc<Vec<Scene>>,
