@@ -268,25 +268,6 @@ impl PassOrder {
     }
 }
 
-/// A Fisher–Yates permutation of `0..n` from a SplitMix64 stream of `seed` (the bench's own;
-/// only its being fixed matters).
-fn permutation(n: usize, seed: u64) -> Vec<usize> {
-    let mut state = seed;
-    let mut next = move || {
-        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    };
-    let mut p: Vec<usize> = (0..n).collect();
-    for i in (1..n).rev() {
-        let j = (next() % (i as u64 + 1)) as usize;
-        p.swap(i, j);
-    }
-    p
-}
-
 /// Mean over `chunks` of the number of distinct values in each.
 fn mean_distinct(chunks: &[Vec<usize>]) -> f64 {
     let distinct = |c: &Vec<usize>| {
@@ -321,7 +302,7 @@ pub fn graph_tern_probe(
     let all = eth_part(data_dir, EthSplit::Eth, Part::Train)?;
     let mut picked = evenly_picked(&all, windows);
     if order == PassOrder::Shuffled {
-        picked = permutation(picked.len(), 0)
+        picked = sswnp::rng::permutation(picked.len(), 0)
             .into_iter()
             .map(|i| picked[i].clone())
             .collect();
@@ -729,12 +710,12 @@ mod tests {
 
     #[test]
     fn permutation_is_a_fixed_permutation_that_mixes() {
-        let p = permutation(128, 0);
+        let p = sswnp::rng::permutation(128, 0);
         let mut sorted = p.clone();
         sorted.sort_unstable();
         assert_eq!(sorted, (0..128).collect::<Vec<_>>());
-        assert_eq!(p, permutation(128, 0));
-        assert_ne!(p, permutation(128, 1));
+        assert_eq!(p, sswnp::rng::permutation(128, 0));
+        assert_ne!(p, sswnp::rng::permutation(128, 1));
         // A pass of 16 draws from all over the order, not from one stretch of it.
         let first: Vec<usize> = p[..16].to_vec();
         assert!(first.iter().max().unwrap() - first.iter().min().unwrap() > 64);

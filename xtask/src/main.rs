@@ -5,7 +5,6 @@
 mod alloc;
 mod anchor;
 mod bench;
-mod checkpoint;
 #[cfg(test)]
 mod config_under_fire;
 mod data;

@@ -612,7 +612,7 @@ impl ModelVisitor for EvalVisit<'_> {
         } else {
             let p = M::build(spec, self.shape, d)?;
             let m = self.sswnp.init(p, self.shape.t_obs, d)?;
-            crate::checkpoint::load_module(m, self.weights)?
+            sswnp::train::load_module_checked(m, self.weights)?
         };
         let mut req = self.a.req.clone();
         if req.k == 0 {

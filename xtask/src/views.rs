@@ -74,11 +74,11 @@ pub(crate) fn load_weights(
             .with_context(|| format!("loading {}", path.display()));
     }
     let with_head = sswnp::SswnpConfig::new(0.0, 0.0).init(fresh(), t_obs, device)?;
-    match crate::checkpoint::load_module(with_head, path) {
+    match sswnp::train::load_module_checked(with_head, path) {
         Ok(m) => Ok(m.predictor),
         Err(_) => {
             let plain = sswnp::SswnpConfig::baseline().init(fresh(), t_obs, device)?;
-            Ok(crate::checkpoint::load_module(plain, path)?.predictor)
+            Ok(sswnp::train::load_module_checked(plain, path)?.predictor)
         }
     }
 }
