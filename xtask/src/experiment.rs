@@ -125,16 +125,18 @@ pub struct SswnpSection {
 }
 
 impl Default for SswnpSection {
+    /// The core's defaults ([`SswnpConfig`]), ω and λ left to the paper's for the split.
     fn default() -> Self {
+        let c = SswnpConfig::new(0.0, 0.0);
         Self {
             omega: None,
             lambda: None,
-            consistency: true,
-            noise_prediction: true,
-            head_hidden: vec![128, 64],
-            head_activation: HeadActivation::Relu,
-            views: ViewWeighting::Sum,
-            anchor: NoisyAnchor::Noisy,
+            consistency: c.consistency,
+            noise_prediction: c.noise_prediction,
+            head_hidden: c.head_hidden,
+            head_activation: c.head_activation,
+            views: c.views,
+            anchor: c.anchor,
         }
     }
 }
