@@ -335,6 +335,15 @@ struct ReproduceCmd {
     /// Seeds 0..N per variant; N > 1 reports mean ± std and the paired difference.
     #[arg(long, default_value_t = 1)]
     seeds: u64,
+    /// Exactly this seed instead of seeds 0..N (what `--plan` prints: one run per command).
+    #[arg(long, conflicts_with = "seeds")]
+    seed: Option<u64>,
+    /// Print one self-contained command per run that has not finished, and train nothing:
+    /// a cluster scheduler (a SLURM job array, GNU parallel) can run them on machines that
+    /// share the runs directory; each run is resumable in its own directory, and
+    /// `--tables-only` merges them.
+    #[arg(long, conflicts_with = "tables_only")]
+    plan: bool,
     /// Override the number of epochs of the original schedule.
     #[arg(long)]
     epochs: Option<usize>,
@@ -633,7 +642,10 @@ fn main() -> Result<()> {
                 target,
                 models: pick(r.models, target.models, "models")?,
                 splits: pick(r.splits, target.splits, "splits")?,
-                seeds: (0..r.seeds).collect(),
+                seeds: match r.seed {
+                    Some(s) => vec![s],
+                    None => (0..r.seeds).collect(),
+                },
                 profile: reproduce::Profile {
                     quick: r.quick,
                     epochs: r.epochs,
@@ -659,6 +671,7 @@ fn main() -> Result<()> {
                 )?,
                 tables_only: r.tables_only,
                 table_selection: r.table_selection,
+                plan: r.plan,
                 retry_diverged: r.retry_diverged,
                 data_dir: r.common.data_dir,
                 out_dir: r.out_dir,

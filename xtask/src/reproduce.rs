@@ -412,6 +412,9 @@ pub struct Args {
     pub tables_only: bool,
     /// Which selection rule's model the tables report (None: each run's training rule).
     pub table_selection: Option<Selection>,
+    /// Print one self-contained command per pending run instead of training (for a cluster
+    /// scheduler; every run stays resumable in its own directory).
+    pub plan: bool,
     /// Retrain diverged runs (from their last complete epoch) instead of skipping them.
     pub retry_diverged: bool,
     pub data_dir: PathBuf,
@@ -600,6 +603,12 @@ pub fn run(a: Args) -> Result<()> {
                     if a.tables_only {
                         continue;
                     }
+                    if a.plan {
+                        if !is_finished(&exp, &dir) {
+                            println!("{}", plan_command(&a, model, split, variant, seed));
+                        }
+                        continue;
+                    }
                     match run_one(&a, &exp, &dir, &label)? {
                         Outcome::Skipped => {}
                         Outcome::Trained | Outcome::Diverged => {
@@ -610,6 +619,9 @@ pub fn run(a: Args) -> Result<()> {
                     }
                 }
             }
+            if a.plan {
+                continue;
+            }
             if let Err(e) = robustness(&a, model, split) {
                 eprintln!(
                     "[{}/{model}/{split}] no robustness curve: {e:#}",
@@ -617,9 +629,36 @@ pub fn run(a: Args) -> Result<()> {
                 );
             }
         }
-        write_tables(&a, model, started.elapsed().as_secs_f64())?;
+        if !a.plan {
+            write_tables(&a, model, started.elapsed().as_secs_f64())?;
+        }
     }
     Ok(())
+}
+
+/// Whether `dir` holds a finished run of `exp` (a summary written for the same config).
+fn is_finished(exp: &Experiment, dir: &Path) -> bool {
+    let same = match (
+        crate::experiment::load(&dir.join("config.ron")),
+        exp.clone().resolved(),
+    ) {
+        (Ok(old), Ok(new)) => old == new,
+        _ => false,
+    };
+    same && read_summary(dir).is_some()
+}
+
+/// The command that trains exactly one run of this reproduction (and rebuilds the tables from
+/// every finished run after it): what `--plan` prints.
+fn plan_command(a: &Args, model: &str, split: &str, variant: &str, seed: u64) -> String {
+    format!(
+        "cargo xtask reproduce {}{} --models {model} --splits {split} --variants {variant} --seed {seed} --data-dir {} --runs-dir {} --out-dir {}",
+        a.target.name,
+        profile_flags(&a.profile),
+        a.data_dir.display(),
+        a.runs_dir.display(),
+        a.out_dir.display()
+    )
 }
 
 /// One finished run as the table sees it.
@@ -1724,6 +1763,44 @@ mod tests {
         assert_eq!(t.results, "eth/study");
     }
 
+    /// `--plan` trains nothing and writes nothing; each printed command names one run, with the
+    /// profile's flags, and reproduces that run's directory.
+    #[test]
+    fn a_plan_trains_nothing_and_names_one_run_per_command() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (device_name, device) = crate::device::resolve(Some("flex")).unwrap();
+        let a = Args {
+            target: target("eth-study").unwrap(),
+            models: vec!["ssagcn".into()],
+            splits: vec!["zara1".into()],
+            seeds: vec![0, 1],
+            variants: vec!["B".into(), "S-Mean".into()],
+            profile: Profile {
+                epochs: Some(100),
+                selection: Some(Selection::ValidMinAde),
+                ..Default::default()
+            },
+            tables_only: false,
+            table_selection: None,
+            plan: true,
+            retry_diverged: false,
+            data_dir: tmp.path().join("no-data"),
+            out_dir: tmp.path().join("results"),
+            runs_dir: tmp.path().join("runs"),
+            device,
+            device_name,
+        };
+        let cmd = plan_command(&a, "ssagcn", "zara1", "S-Mean", 1);
+        assert!(
+            cmd.starts_with("cargo xtask reproduce eth-study --epochs 100 --selection min-ade ")
+                && cmd.contains("--splits zara1 --variants S-Mean --seed 1 "),
+            "{cmd}"
+        );
+        // No data directory is read: a plan needs none.
+        run(a).unwrap();
+        assert!(!tmp.path().join("runs").exists() && !tmp.path().join("results").exists());
+    }
+
     /// `--passes` splits Graph-TERN's 128-window step and keeps its scene count; it names its
     /// own run folder; a model whose loss is a mean refuses it.
     #[test]
@@ -1831,6 +1908,7 @@ mod tests {
             profile: quick(),
             tables_only: false,
             table_selection: None,
+            plan: false,
             retry_diverged: retry,
             data_dir: data_dir.clone(),
             out_dir: tmp.path().join("results"),
