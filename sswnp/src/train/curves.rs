@@ -1,7 +1,9 @@
 //! Reading the learning curves burn-train's file logger leaves in a run directory.
 //!
 //! `<dir>/<split>/epoch-<N>/<metric>.log` has one `value,count` line per batch and, last, the
-//! epoch aggregate `value,final`.
+//! epoch aggregate `value,final`. A finished run also has `<dir>/curves.csv`, the epoch values
+//! alone, which is what [`read_curves`] reads when the log folders are gone (a finished run
+//! carried without its per-batch logs).
 
 use std::path::Path;
 
@@ -72,8 +74,69 @@ pub fn epoch_values(dir: &Path, split: &str, metric: &str) -> Vec<(usize, f64)> 
         .collect()
 }
 
-/// Every curve of a run directory (both splits, every metric found).
+/// The file of a run directory that keeps every curve's epoch values.
+pub const CURVES_CSV: &str = "curves.csv";
+
+/// Writes `<dir>/curves.csv` (`split,metric,epoch,value`, one line per epoch value) from the
+/// run's logs.
+pub fn write_curves_csv(dir: &Path) -> std::io::Result<()> {
+    let mut text = String::from("split,metric,epoch,value\n");
+    for c in read_log_curves(dir) {
+        for p in &c.points {
+            text += &format!("{},{},{},{}\n", c.split, c.metric, p.epoch, p.value);
+        }
+    }
+    let tmp = dir.join("curves.csv.partial");
+    std::fs::write(&tmp, text)?;
+    std::fs::rename(tmp, dir.join(CURVES_CSV))
+}
+
+fn read_csv_curves(dir: &Path) -> Vec<Curve> {
+    let Ok(text) = std::fs::read_to_string(dir.join(CURVES_CSV)) else {
+        return Vec::new();
+    };
+    let mut out: Vec<Curve> = Vec::new();
+    for line in text.lines().skip(1) {
+        // The metric is the middle field and may itself hold commas.
+        let Some((split, rest)) = line.split_once(',') else {
+            continue;
+        };
+        let mut tail = rest.rsplitn(3, ',');
+        let (Some(value), Some(epoch), Some(metric)) = (tail.next(), tail.next(), tail.next())
+        else {
+            continue;
+        };
+        let (Ok(epoch), Ok(value)) = (epoch.parse(), value.parse()) else {
+            continue;
+        };
+        let point = CurvePoint { epoch, value };
+        match out
+            .iter_mut()
+            .find(|c| c.split == split && c.metric == metric)
+        {
+            Some(c) => c.points.push(point),
+            None => out.push(Curve {
+                split: split.into(),
+                metric: metric.into(),
+                points: vec![point],
+            }),
+        }
+    }
+    out
+}
+
+/// Every curve of a run directory (both splits, every metric found): from its logs, else from
+/// its `curves.csv`.
 pub fn read_curves(dir: &Path) -> Vec<Curve> {
+    let logs = read_log_curves(dir);
+    if logs.is_empty() {
+        read_csv_curves(dir)
+    } else {
+        logs
+    }
+}
+
+fn read_log_curves(dir: &Path) -> Vec<Curve> {
     let mut out = Vec::new();
     for split in ["train", "valid"] {
         let mut metrics: Vec<String> = epoch_dirs(dir, split)
@@ -131,5 +194,14 @@ mod tests {
         assert_eq!(c.len(), 1);
         assert_eq!(c[0].metric, "Loss");
         assert_eq!(c[0].points.len(), 3);
+        // Without the logs, the same curves come from curves.csv.
+        write_curves_csv(d.path()).unwrap();
+        std::fs::remove_dir_all(d.path().join("valid")).unwrap();
+        assert_eq!(read_curves(d.path()), c);
+        let csv = std::fs::read_to_string(d.path().join(CURVES_CSV)).unwrap();
+        assert_eq!(
+            csv,
+            "split,metric,epoch,value\nvalid,Loss,1,0.5\nvalid,Loss,2,0.25\nvalid,Loss,10,0.125\n"
+        );
     }
 }

@@ -41,7 +41,7 @@ pub use checkpoint::{
     drop_curves_after, load_module_checked, resume_point,
 };
 pub use clip::clip_grad_global_norm;
-pub use curves::{Curve, CurvePoint, read_curves};
+pub use curves::{CURVES_CSV, Curve, CurvePoint, read_curves, write_curves_csv};
 pub use guard::{
     MAX_NAMED_PARAMETERS, NonFiniteEvent, NonFiniteGuard, NonFinitePolicy, NonFiniteTerm,
 };
@@ -807,6 +807,10 @@ pub fn fit<P: Predictor>(
         first_non_finite: guard.first(),
         skipped_checkpoints: resume.skipped,
     };
+    curves::write_curves_csv(&dir).map_err(|source| TrainError::Io {
+        path: dir.join(CURVES_CSV),
+        source,
+    })?;
     let path = dir.join("report.json");
     let json = serde_json::to_string_pretty(&report).expect("report serialises");
     std::fs::write(&path, json).map_err(|source| TrainError::Io { path, source })?;
