@@ -721,3 +721,33 @@ fn mean_views_at_omega_zero_without_the_head_is_exactly_the_base_model() {
         );
     }
 }
+
+#[test]
+fn the_logged_noisy_view_loss_is_the_noisy_views_whatever_the_weighting() {
+    use burn::train::TrainStep;
+    let _rng = rng_lock();
+    let device = Device::flex().autodiff();
+    device.seed(3);
+    let base = tiny(&device);
+    let logged = |views| {
+        let w = SswnpConfig::new(0.5, 0.1)
+            .with_views(views)
+            .init(base.clone(), 4, &device)
+            .unwrap();
+        let mut batch = SceneBatcher::default().batch_scenes(&scenes(), &device);
+        batch.step_seed = Some(7);
+        let item = w.step(batch).item;
+        let v = |t: Tensor<1>| t.into_scalar::<f32>();
+        (v(item.sup), v(item.clean), v(item.noisy))
+    };
+    let (sum_sup, sum_clean, sum_noisy) = logged(crate::ViewWeighting::Sum);
+    let (mean_sup, mean_clean, mean_noisy) = logged(crate::ViewWeighting::Mean);
+    // Same weights, seed and draws: the views' losses do not depend on how they are weighted.
+    assert_eq!((mean_clean, mean_noisy), (sum_clean, sum_noisy));
+    assert_eq!(sum_sup, sum_clean + sum_noisy);
+    assert_eq!(mean_sup, 0.5 * (mean_clean + mean_noisy));
+    assert!(
+        (mean_sup - mean_clean - mean_noisy).abs() > 1e-3,
+        "not L_sup − L_tp(clean)"
+    );
+}

@@ -15,6 +15,8 @@ pub struct SswnpOutput {
     pub sup: Tensor<1>,
     /// `L_tp` of the clean view, `[1]`.
     pub clean: Tensor<1>,
+    /// `L_tp` of the noisy view, `[1]` (zero without SC).
+    pub noisy: Tensor<1>,
     /// `L_ss`, `[1]`.
     pub ss: Tensor<1>,
     /// Best-of-K errors of this batch, when samples were drawn.
@@ -33,6 +35,7 @@ impl ItemLazy for SswnpOutput {
             loss: self.loss.without_autodiff(),
             sup: self.sup.without_autodiff(),
             clean: self.clean.without_autodiff(),
+            noisy: self.noisy.without_autodiff(),
             ss: self.ss.without_autodiff(),
             grad_norm: self.grad_norm.map(|t| t.without_autodiff()),
             ..self
@@ -63,7 +66,7 @@ pub enum ScalarKind {
     Ss,
     /// `L_tp` of the clean view.
     Clean,
-    /// `L_tp` of the noisy view (`L_sup − L_tp(clean)`; zero without SC).
+    /// `L_tp` of the noisy view (zero without SC).
     Noisy,
     /// The largest per-parameter gradient norm of a training step (before clipping).
     GradNorm,
@@ -75,7 +78,7 @@ impl Adaptor<ScalarInput> for SswnpOutput {
             (ScalarKind::Sup, self.sup.clone()),
             (ScalarKind::Ss, self.ss.clone()),
             (ScalarKind::Clean, self.clean.clone()),
-            (ScalarKind::Noisy, self.sup.clone() - self.clean.clone()),
+            (ScalarKind::Noisy, self.noisy.clone()),
         ];
         values.extend(self.grad_norm.clone().map(|g| (ScalarKind::GradNorm, g)));
         ScalarInput { values }

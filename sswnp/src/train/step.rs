@@ -73,11 +73,17 @@ impl<P: Predictor> TrainStep for Sswnp<P> {
         let device = self.devices().into_iter().next().unwrap_or_default();
         let nan = || Tensor::<1>::from_floats([f32::NAN], &device);
         let clean = clean.unwrap_or_else(nan);
-        let sup = match noisy {
-            Some(n) => (clean.clone() + n).mul_scalar(per_view),
-            None if skipped && self.settings().consistency => nan(),
+        let noisy = match noisy {
+            Some(n) => Some(n),
+            None if skipped && self.settings().consistency => Some(nan()),
+            None => None,
+        };
+        let sup = match &noisy {
+            Some(n) => (clean.clone() + n.clone()).mul_scalar(per_view),
             None => clean.clone(),
         };
+        // `L_sup − L_tp(clean)` is the noisy view's `L_tp` only for summed views.
+        let noisy = noisy.unwrap_or_else(|| clean.zeros_like());
         let ss = ss
             .into_iter()
             .reduce(|a, b| a + b)
@@ -86,6 +92,7 @@ impl<P: Predictor> TrainStep for Sswnp<P> {
             loss: sup.clone() + ss.clone().mul_scalar(lambda),
             sup,
             clean,
+            noisy,
             ss,
             displacement: None,
             grad_norm,
@@ -245,6 +252,7 @@ impl<P: Predictor> InferenceStep for Sswnp<P> {
             loss: loss.clone(),
             sup: loss.clone(),
             clean: loss.clone(),
+            noisy: loss.zeros_like(),
             ss: loss.zeros_like(),
             displacement,
             grad_norm: None,
