@@ -3,16 +3,14 @@
 //! targets (`reproduce.rs`).
 
 mod alloc;
-mod anchor;
 mod bench;
 #[cfg(test)]
 mod config_under_fire;
 mod data;
 mod datasource;
 mod device;
-mod device_check;
+mod diag;
 mod experiment;
-mod mixtures;
 mod paper;
 mod plot;
 mod progress;
@@ -22,7 +20,6 @@ mod reproduce;
 mod run;
 mod status;
 mod sweep;
-mod views;
 mod viz;
 
 use std::path::PathBuf;
@@ -155,33 +152,11 @@ enum Command {
         #[arg(long)]
         device: Option<String>,
     },
-    /// Graph-TERN: the two anchorings of SSWNP's noisy view, a short run each from the same
-    /// start, scored on validation windows.
-    GraphTernAnchor(anchor::AnchorRun),
-    /// Graph-TERN: the training loss of the clean and the noisy view of the same windows, with
-    /// the same weights and random draws, split into its two terms.
-    GraphTernViews(views::ViewsRun),
-    /// Graph-TERN: what the AAAI test sampler's pruning drops from each control-point mixture
-    /// (weight, spread and distance of the lightest components), per set of weights.
-    GraphTernMixtures(mixtures::MixturesRun),
-    /// Graph-TERN on two devices (e.g. wgpu against flex) from the same weights, windows and
-    /// random draws: trajectories, losses and gradients compared, and the time of each.
-    DeviceCheck(device_check::DeviceCheck),
-    /// Flex's rate on Graph-TERN's costliest conv shape against a matmul (a diagnostic).
-    #[command(hide = true)]
-    ConvProbe {
-        #[arg(long, default_value_t = 40)]
-        batch: usize,
-        #[arg(long, default_value_t = 16)]
-        channels: usize,
-        #[arg(long, default_value_t = 20)]
-        rows: usize,
-        #[arg(long, default_value_t = 500)]
-        width: usize,
-        #[arg(long, default_value_t = 7)]
-        kernel: usize,
-        #[arg(long, default_value_t = 3)]
-        reps: usize,
+    /// One-off investigations (`diag graph-tern device-check|conv-probe`), each deleted once
+    /// answered; findings in results/diagnostics/.
+    Diag {
+        #[command(subcommand)]
+        diag: diag::Diag,
     },
     /// Peak-memory probe used by `bench` (one configuration per process).
     #[command(hide = true)]
@@ -580,14 +555,7 @@ fn main() -> Result<()> {
             }
             Ok(())
         }
-        Command::GraphTernAnchor(mut a) => {
-            a.checkpoint_dir = a
-                .checkpoint_dir
-                .or_else(|| Some(anchor::default_checkpoints()));
-            anchor::run(&a)
-        }
-        Command::GraphTernViews(a) => views::run(&a),
-        Command::GraphTernMixtures(a) => mixtures::run(&a),
+        Command::Diag { diag } => diag::run(diag),
         Command::BenchGraphTern {
             variant,
             windows,
@@ -608,15 +576,6 @@ fn main() -> Result<()> {
             device.as_deref(),
         ),
         Command::BenchMemory { backend, variant } => bench::memory_probe(&backend, &variant),
-        Command::DeviceCheck(a) => device_check::run(a),
-        Command::ConvProbe {
-            batch,
-            channels,
-            rows,
-            width,
-            kernel,
-            reps,
-        } => bench::conv_probe(batch, channels, rows, width, kernel, reps),
         Command::Reproduce(r) => {
             let target = reproduce::target(&r.target)?;
             let (device_name, device) = device::resolve(r.common.device.as_deref())?;

@@ -63,8 +63,8 @@
 //!    default: the noisy view only perturbs the network's input, as in the SSAGCN port) or the
 //!    noisy one (`Noisy`). The first version mixed them (targets from the clean point, the
 //!    refinement from the noisy one), which leaves the noisy view an endpoint error of
-//!    `Φ[T_obs−1]` that no model can remove. Short comparison on zara1 (`cargo xtask
-//!    graph-tern-anchor --split zara1 --train-windows 144 --valid-windows 64 --batch-windows 48
+//!    `Φ[T_obs−1]` that no model can remove. Short comparison on zara1
+//!    (`results/diagnostics/graph-tern-anchor-zara1.txt`; a probe since deleted, `graph-tern-anchor --split zara1 --train-windows 144 --valid-windows 64 --batch-windows 48
 //!    --steps 3`: both from the official zara1 weights, B+SSWNP at ω = λ = 0.1, 3 SGD steps,
 //!    same seed; 64 validation windows, 527 pedestrians): validation loss −2.0543 (`Clean`) vs
 //!    −2.0535 (`Noisy`) per window, i.i.d. best-of-20 minADE/minFDE 0.2469/0.4448 vs
