@@ -245,9 +245,9 @@ pub const TARGETS: &[Target] = &[
                 max_windows: None,
             })
         },
-        paper: |model, split| {
-            paper::eth_ucy(if model == "gru" { "graph-tern" } else { model }, split)
-        },
+        // The GRU is no model of the paper: no paper column beside it here (eth-gru has the
+        // labelled Graph-TERN reference).
+        paper: |model, split| paper::eth_ucy(model, split),
         paper_reference: None,
         quick_windows: WindowCap {
             train: 128,
