@@ -76,7 +76,13 @@ pub fn run_status(root: &Path, dir: &Path) -> RunStatus {
     RunStatus {
         dir: dir.strip_prefix(root).unwrap_or(dir).to_path_buf(),
         max_epochs,
-        checkpoint_epoch: sswnp::train::last_checkpoint(dir),
+        // A finished run carried without its epoch checkpoints still trained its epochs.
+        checkpoint_epoch: sswnp::train::last_checkpoint(dir).or_else(|| {
+            summary
+                .as_ref()
+                .and_then(|s| s.fit.as_ref())
+                .map(|f| f.last_epoch)
+        }),
         best_valid,
         last_valid: valid.last().copied(),
         times: read_epoch_times(dir),
