@@ -2022,7 +2022,7 @@ fn study_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
     writeln!(md)?;
     writeln!(
         md,
-        "Variants: B; B-lr2x (B at twice the learning rate: the step-size control); B+SSWNP (the paper's recipe, views summed: \"S Sum\"); S-Mean (views averaged: B's step under SGD); S-Mean-CleanLast (averaged, the last observed point left un-noised); B+SC-Mean (consistency alone, averaged, no noise head). Paired V − B: per-seed differences on the seeds both finished, mean ± std, negative = V better. Noisy test: {STUDY_TEST_NOISE} m Gaussian noise on the observed past (the same draws for every variant of a seed)."
+        "Variants: B; B-lr2x (B at twice the learning rate: the step-size control); B+SSWNP (the paper's recipe, views summed: \"S Sum\"); S-Mean (views averaged: B's step under SGD); S-Mean-CleanLast (averaged, the last observed point left un-noised); B+SC-Mean (consistency alone, averaged, no noise head). Paired V − B: per-seed differences on the seeds both finished, mean ± std, negative = V better. Noisy test: {STUDY_TEST_NOISE} m Gaussian noise on the observed past (the same draws for every variant of a seed). A recipe is chosen on the validation column (mean over seeds), never on the test columns."
     )?;
     for split in t.splits {
         let rows: Vec<(&str, Vec<Finished>)> = variants(t)
@@ -2054,9 +2054,13 @@ fn study_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
             writeln!(md)?;
             writeln!(
                 md,
-                "| variant | seeds | test ADE / FDE | ADE per seed | paired V − B ADE | paired V − B FDE | noisy ADE / FDE | paired noisy V − B ADE | best epochs | epochs run |"
+                "| variant | seeds | valid {} at the best epoch | test ADE / FDE | ADE per seed | paired V − B ADE | paired V − B FDE | noisy ADE / FDE | paired noisy V − B ADE | best epochs | epochs run |",
+                match sel {
+                    Selection::ValidLoss => "loss".to_string(),
+                    Selection::ValidMinAde => "minADE@20".to_string(),
+                }
             )?;
-            writeln!(md, "|{}", "---|".repeat(10))?;
+            writeln!(md, "|{}", "---|".repeat(11))?;
             let b = study_values(a, &base, sel)?;
             for (name, runs) in &rows {
                 let v = study_values(a, runs, sel)?;
@@ -2067,8 +2071,13 @@ fn study_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
                 };
                 writeln!(
                     md,
-                    "| {name} | {} | {} / {} | {} | {} | {} | {} | {} | {} | {} |",
+                    "| {name} | {} | {} | {} / {} | {} | {} | {} | {} | {} | {} | {} |",
                     v.clean.len(),
+                    if v.valid.is_empty() {
+                        "–".to_string()
+                    } else {
+                        fmt_ms(&v.valid)
+                    },
                     fmt_ms(&col(&v.clean, 0)),
                     fmt_ms(&col(&v.clean, 1)),
                     v.clean
@@ -2124,6 +2133,8 @@ struct StudyValues {
     noisy: Vec<(u64, f64, f64)>,
     best: Vec<usize>,
     last: Vec<usize>,
+    /// The selection metric at each seed's selected epoch (what a recipe is chosen on).
+    valid: Vec<f64>,
 }
 
 fn study_values(a: &Args, runs: &[Finished], sel: Selection) -> Result<StudyValues> {
@@ -2139,6 +2150,12 @@ fn study_values(a: &Args, runs: &[Finished], sel: Selection) -> Result<StudyValu
         v.clean.push((f.seed, test.min_ade, test.min_fde));
         v.best.push(best);
         v.last.push(fit.last_epoch);
+        v.valid.extend(
+            fit.best_by
+                .iter()
+                .find(|b| b.selection == sel)
+                .map(|b| b.value),
+        );
         let file = format!("test-noise{STUDY_TEST_NOISE}-{}-eval.json", sel.label());
         let weights = f.dir.join(sel.file_name());
         if weights.exists() {
