@@ -237,37 +237,7 @@ impl EthUcyConfig {
     }
 }
 
-/// One annotation row.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Row {
-    /// Frame id.
-    pub frame: i64,
-    /// Pedestrian id (local to the file).
-    pub id: i64,
-    /// x in metres.
-    pub x: f32,
-    /// y in metres.
-    pub y: f32,
-}
-
-/// A parsed recording file.
-#[derive(Clone, Debug)]
-pub struct Recording {
-    /// The file it was read from.
-    pub path: PathBuf,
-    /// Rows in file order.
-    pub rows: Vec<Row>,
-}
-
-impl Recording {
-    /// File stem, used as `SceneMeta::source`.
-    pub fn stem(&self) -> String {
-        self.path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default()
-    }
-}
+pub use crate::recording::{Recording, Row};
 
 /// Reads and validates one `frame ped x y` file.
 pub fn parse_recording(path: &Path) -> Result<Recording> {

@@ -31,6 +31,7 @@ pub mod synthetic;
 pub mod trajnet;
 pub mod verify;
 
+mod recording;
 mod text_rows;
 
 pub use data_dir::{DATA_DIR_ENV, DEFAULT_DATA_DIR, DatasetId, resolve_data_dir};

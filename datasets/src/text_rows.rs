@@ -6,7 +6,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use crate::error::{LineError, Result, line_err};
-use crate::eth_ucy::{Recording, Row};
+use crate::recording::{Recording, Row};
 
 /// A decimal number.
 pub(crate) fn number(path: &Path, line: usize, column: &'static str, field: &str) -> Result<f64> {
