@@ -5,7 +5,7 @@ use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
 use criterion::{Criterion, criterion_group, criterion_main};
 use sswnp::{SceneBatcher, SswnpConfig};
-use sswnp_baselines::reference::GruPredictorConfig;
+use sswnp_baselines::gru::GruPredictorConfig;
 use sswnp_datasets::synthetic::{SyntheticConfig, generate};
 
 fn train_step(c: &mut Criterion) {

@@ -1,7 +1,7 @@
 //! Trajectory predictors ported to Burn, each implementing [`sswnp::Predictor`].
 //!
 //! One model per folder, its `Config` beside it, its `Predictor` impl last.
-//! - [`reference`](mod@reference): a small GRU predictor for tests and the README tutorial.
+//! - [`gru`](mod@gru): the reference GRU predictor for tests and the README tutorial.
 //! - [`groupnet`]: GroupNet (CVPR 2022) on NBA, with parity to the original code.
 //! - [`autobot`]: AutoBot-Joint (TrajNet++).
 #![warn(missing_docs)]
@@ -10,5 +10,5 @@ pub mod autobot;
 pub mod common;
 pub mod graph_tern;
 pub mod groupnet;
-pub mod reference;
+pub mod gru;
 pub mod ssagcn;

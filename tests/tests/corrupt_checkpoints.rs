@@ -11,7 +11,7 @@ use sswnp::train::{
     EpochLogRenderer, FitOptions, FitReport, TrainingConfig, fit, load_module_checked, read_curves,
 };
 use sswnp::{Scene, Sswnp, SswnpConfig};
-use sswnp_baselines::reference::{GruPredictor, GruPredictorConfig};
+use sswnp_baselines::gru::{GruPredictor, GruPredictorConfig};
 use sswnp_datasets::synthetic::{SyntheticConfig, generate};
 
 fn data(n: usize, seed: u64) -> Arc<Vec<Scene>> {

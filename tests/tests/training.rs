@@ -8,7 +8,7 @@ use burn::prelude::*;
 use sswnp::eval::{EvalOptions, evaluate};
 use sswnp::train::{EpochLogRenderer, FitOptions, FitReport, TrainingConfig, fit, read_curves};
 use sswnp::{Scene, Sswnp, SswnpConfig};
-use sswnp_baselines::reference::{GruPredictor, GruPredictorConfig};
+use sswnp_baselines::gru::{GruPredictor, GruPredictorConfig};
 use sswnp_datasets::synthetic::{SyntheticConfig, generate};
 
 fn data(n: usize, seed: u64) -> Arc<Vec<Scene>> {

@@ -8,7 +8,7 @@ use anyhow::{Context, Result, bail};
 use burn::optim::AdamConfig;
 use burn::train::TrainStep;
 use sswnp::{SceneBatcher, SswnpConfig};
-use sswnp_baselines::reference::GruPredictorConfig;
+use sswnp_baselines::gru::GruPredictorConfig;
 use sswnp_datasets::synthetic::{SyntheticConfig, generate};
 
 /// Criterion benches run by `cargo xtask bench`: (package, bench target).

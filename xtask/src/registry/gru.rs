@@ -1,10 +1,10 @@
-//! The reference GRU predictor (`baselines/src/reference/`): the implementers' example.
+//! The reference GRU predictor (`baselines/src/gru/`): the implementers' example.
 
 use anyhow::Result;
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 use sswnp::train::TrainingConfig;
-use sswnp_baselines::reference::{GruPredictor, GruPredictorConfig};
+use sswnp_baselines::gru::{GruPredictor, GruPredictorConfig};
 
 use super::{DataShape, Model};
 
