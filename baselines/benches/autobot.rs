@@ -24,7 +24,7 @@ use burn::optim::GradientsParams;
 use burn::prelude::*;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use sswnp::{Scene, SceneBatch, SceneBatcher, Sswnp, SswnpConfig};
-use sswnp_baselines::autobot::training::{GRAD_CLIP_NORM, LEARNING_RATE, optimizer};
+use sswnp_baselines::autobot::train::{GRAD_CLIP_NORM, LEARNING_RATE, optimizer};
 use sswnp_baselines::autobot::{Autobot, AutobotConfig};
 use sswnp_datasets::synthetic::{SyntheticConfig, generate};
 use sswnp_datasets::trajnet::{AutobotsPrep, Ranking, TrajnetConfig, load_file_split};

@@ -82,7 +82,7 @@ mod mode_head;
 mod model;
 mod output;
 mod predictor;
-pub mod training;
+pub mod train;
 pub mod weights;
 
 #[cfg(test)]
@@ -100,7 +100,7 @@ pub use model::{
     Autobot, AutobotConfig, AutobotFeatures, AutobotOutput, AutobotSettings, NoisyAnchor,
 };
 pub use output::{OutputHead, OutputHeadConfig};
-pub use training::training_config;
+pub use train::training_config;
 pub use weights::{apply_original, read_safetensors};
 
 /// Parameters of the README configuration (`c = 6`), as printed by the original

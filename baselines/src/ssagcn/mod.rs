@@ -83,7 +83,7 @@ mod predictor;
 mod scene_attention;
 mod scene_features;
 mod st_block;
-pub mod training;
+pub mod train;
 mod txp_cnn;
 pub mod weights;
 
@@ -100,6 +100,6 @@ pub use scene_attention::{
 };
 pub use scene_features::SceneFeatureBank;
 pub use st_block::{StBlock, StBlockConfig};
-pub use training::SsagcnTrainingConfig;
+pub use train::SsagcnTrainingConfig;
 pub use txp_cnn::{TxpCnn, TxpCnnConfig};
 pub use weights::{OFFICIAL_PARAMETERS, OFFICIAL_TENSORS, load_official};

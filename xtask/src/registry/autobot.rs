@@ -51,7 +51,7 @@ impl Model for AutobotModel {
     /// `train.py` + README: Adam 7.5e-4 (ε 1e-4), MultiStepLR 10/20/30/40/50 ×0.5, 150
     /// epochs, batch 64, global-norm clip 5, seed 1.
     fn original_training(_spec: &AutobotSpec) -> TrainingConfig {
-        autobot::training_config(autobot::training::SEED)
+        autobot::training_config(autobot::train::SEED)
     }
 
     /// `scene` (the paper's: joint best-of-6, ADE and FDE minimised separately) or

@@ -16,7 +16,7 @@ use crate::report::EvalJson;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SsagcnSpec {
-    /// Reproduce the original's 63/64 batch-loss quirk (see `ssagcn::training`).
+    /// Reproduce the original's 63/64 batch-loss quirk (see `ssagcn::train`).
     pub batch_quirk: bool,
     /// NLL numerics: `LogSpace` (default) or the original's `Density` form.
     pub nll: ssagcn::NllForm,
