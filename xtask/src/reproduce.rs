@@ -1763,6 +1763,37 @@ mod tests {
         assert_eq!(t.results, "eth/study");
     }
 
+    /// The head's skill is the training L_ss of the selected epoch over ω², by hand; runs
+    /// without a head have none.
+    #[test]
+    fn head_skill_is_the_epochs_l_ss_over_omega_squared() {
+        let tmp = tempfile::tempdir().unwrap();
+        let t = target("eth-study").unwrap();
+        let write = |variant: &str| {
+            let dir = tmp.path().join(variant);
+            std::fs::create_dir_all(&dir).unwrap();
+            let exp = experiment(t, "ssagcn", "zara1", variant, 0, &Profile::default()).unwrap();
+            std::fs::write(
+                dir.join("config.ron"),
+                crate::experiment::to_ron(&exp.resolved().unwrap()),
+            )
+            .unwrap();
+            std::fs::write(
+                dir.join(sswnp::train::CURVES_CSV),
+                "split,metric,epoch,value\ntrain,L_ss,1,0.05\ntrain,L_ss,2,0.004\n",
+            )
+            .unwrap();
+            dir
+        };
+        // zara1: ω = 0.1, so ω² = 0.01.
+        let s = write("S-Mean");
+        assert!((head_skill(&s, 2).unwrap() - 0.4).abs() < 1e-12);
+        assert!((head_skill(&s, 1).unwrap() - 5.0).abs() < 1e-12);
+        assert_eq!(head_skill(&s, 3), None);
+        assert_eq!(head_skill(&write("B+SC-Mean"), 2), None);
+        assert_eq!(head_skill(&write("B"), 2), None);
+    }
+
     /// `--plan` trains nothing and writes nothing; each printed command names one run, with the
     /// profile's flags, and reproduces that run's directory.
     #[test]
@@ -2022,7 +2053,7 @@ fn study_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
     writeln!(md)?;
     writeln!(
         md,
-        "Variants: B; B-lr2x (B at twice the learning rate: the step-size control); B+SSWNP (the paper's recipe, views summed: \"S Sum\"); S-Mean (views averaged: B's step under SGD); S-Mean-CleanLast (averaged, the last observed point left un-noised); B+SC-Mean (consistency alone, averaged, no noise head). Paired V − B: per-seed differences on the seeds both finished, mean ± std, negative = V better. Noisy test: {STUDY_TEST_NOISE} m Gaussian noise on the observed past (the same draws for every variant of a seed). A recipe is chosen on the validation column (mean over seeds), never on the test columns."
+        "Variants: B; B-lr2x (B at twice the learning rate: the step-size control); B+SSWNP (the paper's recipe, views summed: \"S Sum\"); S-Mean (views averaged: B's step under SGD); S-Mean-CleanLast (averaged, the last observed point left un-noised); B+SC-Mean (consistency alone, averaged, no noise head). Paired V − B: per-seed differences on the seeds both finished, mean ± std, negative = V better. Noisy test: {STUDY_TEST_NOISE} m Gaussian noise on the observed past (the same draws for every variant of a seed). A recipe is chosen on the validation column (mean over seeds), never on the test columns. Head L_ss / ω²: the training L_ss at the selected epoch over what a head that always outputs zero scores (ω²); below 1 the head predicts some of the noise."
     )?;
     for split in t.splits {
         let rows: Vec<(&str, Vec<Finished>)> = variants(t)
@@ -2054,13 +2085,13 @@ fn study_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
             writeln!(md)?;
             writeln!(
                 md,
-                "| variant | seeds | valid {} at the best epoch | test ADE / FDE | ADE per seed | paired V − B ADE | paired V − B FDE | noisy ADE / FDE | paired noisy V − B ADE | best epochs | epochs run |",
+                "| variant | seeds | valid {} at the best epoch | test ADE / FDE | ADE per seed | paired V − B ADE | paired V − B FDE | noisy ADE / FDE | paired noisy V − B ADE | head L_ss / ω² | best epochs | epochs run |",
                 match sel {
                     Selection::ValidLoss => "loss".to_string(),
                     Selection::ValidMinAde => "minADE@20".to_string(),
                 }
             )?;
-            writeln!(md, "|{}", "---|".repeat(11))?;
+            writeln!(md, "|{}", "---|".repeat(12))?;
             let b = study_values(a, &base, sel)?;
             for (name, runs) in &rows {
                 let v = study_values(a, runs, sel)?;
@@ -2071,7 +2102,7 @@ fn study_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
                 };
                 writeln!(
                     md,
-                    "| {name} | {} | {} | {} / {} | {} | {} | {} | {} | {} | {} | {} |",
+                    "| {name} | {} | {} | {} / {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                     v.clean.len(),
                     if v.valid.is_empty() {
                         "–".to_string()
@@ -2109,6 +2140,11 @@ fn study_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
                     } else {
                         fmt_diff(&pn)
                     },
+                    if v.head.is_empty() {
+                        "–".to_string()
+                    } else {
+                        fmt_ms(&v.head)
+                    },
                     v.best
                         .iter()
                         .map(|e| e.to_string())
@@ -2135,6 +2171,22 @@ struct StudyValues {
     last: Vec<usize>,
     /// The selection metric at each seed's selected epoch (what a recipe is chosen on).
     valid: Vec<f64>,
+    /// [`head_skill`] at each seed's selected epoch (runs with a noise head).
+    head: Vec<f64>,
+}
+
+/// How well the noise head predicts `Φ`: the training `L_ss` of `epoch` over `ω²`, what a head
+/// that always outputs zero scores (`MSE(0, 0) + MSE(0, Φ)`, `Φ ~ N(0, ω²)`). Below 1 the head
+/// has learnt something about the noise; at or above 1 it has not. `None` without a head.
+fn head_skill(run: &Path, epoch: usize) -> Option<f64> {
+    let exp = crate::experiment::load(&run.join("config.ron")).ok()?;
+    let s = exp.sswnp.filter(|s| s.noise_prediction)?;
+    let omega = s.omega.filter(|w| *w > 0.0)?;
+    let ss = sswnp::train::read_curves(run)
+        .into_iter()
+        .find(|c| c.split == "train" && c.metric == "L_ss")?;
+    let at = ss.points.iter().find(|p| p.epoch == epoch)?;
+    Some(at.value / (omega * omega))
 }
 
 fn study_values(a: &Args, runs: &[Finished], sel: Selection) -> Result<StudyValues> {
@@ -2156,6 +2208,9 @@ fn study_values(a: &Args, runs: &[Finished], sel: Selection) -> Result<StudyValu
                 .find(|b| b.selection == sel)
                 .map(|b| b.value),
         );
+        if let Some(r) = head_skill(&f.dir, best) {
+            v.head.push(r);
+        }
         let file = format!("test-noise{STUDY_TEST_NOISE}-{}-eval.json", sel.label());
         let weights = f.dir.join(sel.file_name());
         if weights.exists() {
