@@ -238,7 +238,7 @@ pub const TARGETS: &[Target] = &[
         results: "eth/study",
         dataset: "eth-ucy",
         splits: &["eth", "hotel", "univ", "zara1", "zara2"],
-        models: &["ssagcn", "gru"],
+        models: &["ssagcn", "gru", "graph-tern"],
         data: |split| {
             DataSpec::EthUcy(EthUcySpec {
                 split: split.into(),
