@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Commits the finished runs under a runs folder: per run what its table cites (config, summary,
-# report, curves.csv and its plot, evaluations, the selected weights and each selection rule's)
+# report, curves.csv and its plot, evaluations and the selected weights, best.bpk; each rule's
+# own copy, best-valid-*.bpk, stays behind: its test numbers are in summary.json)
 # and neither its per-batch logs (train/, valid/: curves.csv holds their epoch values, and
 # every command reads it in their place) nor its epoch checkpoints, which are removed from the
 # tree once the run has finished
@@ -15,13 +16,13 @@ unfinished=0
 [ $# -eq 1 ] || { echo "usage: $0 [--unfinished] DIR" >&2; exit 2; }
 find "$1" -name config.ron -printf '%h\n' | sort | while read -r d; do
     if [ -f "$d/summary.json" ]; then
-        skip=("$d/checkpoint")
+        skip=("$d/checkpoint" "$d"/best-valid-*.bpk)
         [ -f "$d/curves.csv" ] && skip+=("$d/train" "$d/valid")
         for s in "${skip[@]}"; do
             git rm -r -q --cached --ignore-unmatch -- "$s" >/dev/null
         done
         find "$d" \( -path "$d/checkpoint" -o \( -path "$d/train" -o -path "$d/valid" \) -a -newer /dev/null -a -exec test -f "$d/curves.csv" \; \) -prune \
-            -o -type f ! -name train.lock ! -name '*.partial' -print0 | xargs -0 git add -f --
+            -o -type f ! -name train.lock ! -name '*.partial' ! -name 'best-valid-*.bpk' -print0 | xargs -0 git add -f --
     elif [ $unfinished = 1 ]; then
         find "$d" -type f ! -name train.lock ! -name '*.partial' -print0 | xargs -0 git add -f --
     else

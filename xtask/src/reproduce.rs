@@ -1414,13 +1414,21 @@ fn cached_eval_of(
     file: &Path,
 ) -> Result<crate::report::EvalJson> {
     let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
-    if let (Some(f), Some(b)) = (modified(file), modified(weights))
-        && f >= b
-        && let Ok(r) = std::fs::read_to_string(file)
+    let kept = || {
+        std::fs::read_to_string(file)
             .map_err(anyhow::Error::from)
             .and_then(|t| Ok(serde_json::from_str(&t)?))
-    {
-        return Ok(r);
+    };
+    match (modified(file), modified(weights)) {
+        (Some(f), Some(b)) if f >= b => {
+            if let Ok(r) = kept() {
+                return Ok(r);
+            }
+        }
+        // A run carried without these weights (only its selected model is committed) keeps
+        // the evaluations made where it was trained.
+        (Some(_), None) => return kept(),
+        _ => {}
     }
     let mut r = crate::run::eval(
         &crate::run::EvalArgs {
@@ -2212,8 +2220,7 @@ fn study_values(a: &Args, runs: &[Finished], sel: Selection) -> Result<StudyValu
             v.head.push(r);
         }
         let file = format!("test-noise{STUDY_TEST_NOISE}-{}-eval.json", sel.label());
-        let weights = f.dir.join(sel.file_name());
-        if weights.exists() {
+        if f.dir.join(sel.file_name()).exists() || f.dir.join(&file).exists() {
             let r = cached_eval_selected(a, &f.dir, f.seed, sel, STUDY_TEST_NOISE, &file)?;
             v.noisy.push((f.seed, r.min_ade, r.min_fde));
         }
