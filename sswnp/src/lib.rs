@@ -95,7 +95,7 @@ pub mod scene;
 pub mod train;
 pub mod wrapper;
 
-pub use predictor::{LossReduction, Predictor};
+pub use predictor::{LossReduction, Predictor, Views};
 pub use recipe::{DecoderAnchor, NoisyAnchor, ViewWeighting};
 pub use scene::{Observed, Scene, SceneBatch, SceneBatcher, SceneMeta, Target};
 pub use wrapper::{LossPart, Sswnp, SswnpConfig, SswnpConfigError, SswnpLosses, materialize};

@@ -72,10 +72,15 @@ pub trait Predictor: Module + ModuleDisplay + core::fmt::Debug + Send + 'static 
         LossReduction::Mean
     }
 
-    /// Encodes the clean and the noisy view. Override to run both in one batched pass when
-    /// the model allows it; the default calls [`encode`](Predictor::encode) twice.
-    fn encode_views(&self, clean: &Observed, noisy: &Observed) -> (Self::Features, Self::Features) {
-        (self.encode(clean), self.encode(noisy))
+    /// Encodes the clean and the noisy view, and says whether their autodiff graphs are apart
+    /// ([`Views::apart`], the default: [`encode`](Predictor::encode) twice) or shared
+    /// ([`Views::shared`]: both views in one batched pass, which an override may do when the
+    /// model allows it). With graphs apart the training step back-propagates the clean view's
+    /// loss before it builds the noisy one's, so only one view's loss graph is held at a time;
+    /// with a shared graph it runs one backward pass (Burn cannot run a second one through a
+    /// consumed graph).
+    fn encode_views(&self, clean: &Observed, noisy: &Observed) -> Views<Self::Features> {
+        Views::apart(self.encode(clean), self.encode(noisy))
     }
 
     /// Whether this model already scores its noisy view from the **clean** last observed
@@ -86,14 +91,41 @@ pub trait Predictor: Module + ModuleDisplay + core::fmt::Debug + Send + 'static 
     fn keeps_clean_anchor(&self) -> bool {
         false
     }
+}
 
-    /// Whether [`Self::encode_views`] builds the two views' autodiff graphs apart, as the
-    /// default does. The training step then back-propagates the clean view's loss before it
-    /// builds the noisy one's, so only one view's graph is held at a time. An override that
-    /// encodes both views in one pass shares their graph and must return false (Burn cannot
-    /// run a second backward pass through a consumed graph).
-    fn separate_views(&self) -> bool {
-        true
+/// The two views' features from [`Predictor::encode_views`], and how they were built.
+#[derive(Clone, Debug)]
+pub struct Views<F> {
+    /// `Θ_fe(X)`.
+    pub clean: F,
+    /// `Θ_fe(X~)`.
+    pub noisy: F,
+    /// Whether the two were built in autodiff graphs of their own.
+    pub apart: bool,
+}
+
+impl<F> Views<F> {
+    /// Two views encoded in graphs of their own (e.g. two calls of `encode`).
+    pub fn apart(clean: F, noisy: F) -> Self {
+        Self {
+            clean,
+            noisy,
+            apart: true,
+        }
+    }
+
+    /// Two views encoded in one pass, sharing their autodiff graph.
+    pub fn shared(clean: F, noisy: F) -> Self {
+        Self {
+            clean,
+            noisy,
+            apart: false,
+        }
+    }
+
+    /// `(clean, noisy)`.
+    pub fn into_pair(self) -> (F, F) {
+        (self.clean, self.noisy)
     }
 }
 

@@ -8,7 +8,7 @@ use crate::noise::{
     sample_waypoint_noise,
 };
 use crate::predictor::LossReduction;
-use crate::predictor::Predictor;
+use crate::predictor::{Predictor, Views};
 use crate::recipe::{NoisyAnchor, ViewWeighting};
 use crate::scene::{Observed, SceneBatch};
 
@@ -294,7 +294,7 @@ impl<P: Predictor> Sswnp<P> {
     }
 
     /// [`Self::forward_train`] in parts, for the training step. Where the predictor builds
-    /// the two views' graphs apart ([`Predictor::separate_views`]), the clean view's part of
+    /// the two views' graphs apart ([`crate::Views::apart`]), the clean view's part of
     /// `L_total` is built and handed to `each` (which back-propagates it) before the noisy
     /// view's part is built, so only one view's loss graph is alive at a time (otherwise a
     /// two-view step holds both); else, and for the baseline, there is one part. The parts sum
@@ -319,7 +319,11 @@ impl<P: Predictor> Sswnp<P> {
         let noisy = batch
             .observed
             .with_past(batch.observed.past.clone() + phi.clone());
-        let (f_clean, f_noisy) = p.encode_views(&batch.observed, &noisy);
+        let Views {
+            clean: f_clean,
+            noisy: f_noisy,
+            apart,
+        } = p.encode_views(&batch.observed, &noisy);
         // L_ss is averaged over the waypoints that may be noised, not every point; each view's
         // term is the MSE of its own predictions (their sum is `forward_train`'s `L_ss`).
         let wm = noise_mask * batch.observed.past_mask.clone();
@@ -344,7 +348,7 @@ impl<P: Predictor> Sswnp<P> {
                 .then(|| p.loss(&f_noisy, &s.anchor.noisy_target(&batch.target, &phi))),
             ss: term(&f_noisy, phi.clone()),
         };
-        if p.separate_views() {
+        if apart {
             if each(clean) {
                 each(noisy_part());
             }

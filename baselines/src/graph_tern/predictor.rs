@@ -20,7 +20,7 @@
 use std::sync::Arc;
 
 use burn::prelude::*;
-use sswnp::{Observed, Predictor, SceneBatch, Target};
+use sswnp::{Observed, Predictor, SceneBatch, Target, Views};
 
 use super::augment::{apply_transforms, draw_transforms};
 use super::draws::DeviceDraws;
@@ -187,16 +187,13 @@ impl Predictor for GraphTern {
         self.noisy_anchor == DecoderAnchor::Clean
     }
 
-    fn encode_views(
-        &self,
-        clean: &Observed,
-        noisy: &Observed,
-    ) -> (GraphTernFeatures, GraphTernFeatures) {
+    fn encode_views(&self, clean: &Observed, noisy: &Observed) -> Views<GraphTernFeatures> {
         let c = self.encode(clean);
         let mut n = self.encode(noisy);
         if self.noisy_anchor == DecoderAnchor::Clean {
             n.anchor = c.anchor.clone();
         }
-        (c, n)
+        // Two `encode` calls: graphs apart, so the clean view's loss is back-propagated first.
+        Views::apart(c, n)
     }
 }

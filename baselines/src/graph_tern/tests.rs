@@ -409,7 +409,7 @@ fn sswnp_noisy_view_rebuilds_the_graph_and_keeps_the_clean_anchor() {
     let noisy = batch.observed.with_past(
         batch.observed.past.clone() + noise * batch.observed.past_mask.clone().unsqueeze_dim(3),
     );
-    let (c, n) = model.encode_views(&batch.observed, &noisy);
+    let (c, n) = model.encode_views(&batch.observed, &noisy).into_pair();
     assert!(max_abs_diff(&floats(c.anchor.clone()), &floats(n.anchor.clone())) == 0.0);
     assert!(
         max_abs_diff(&floats(c.obs.last()), &floats(n.obs.last())) > 1e-3,

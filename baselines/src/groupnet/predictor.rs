@@ -13,7 +13,7 @@
 //! Random numbers come from the device RNG, which the training loop seeds per step.
 
 use burn::prelude::*;
-use sswnp::{Observed, Predictor, Target};
+use sswnp::{Observed, Predictor, Target, Views};
 
 use super::draws::DeviceDraws;
 use super::model::{AGENTS, DecoderAnchor, GroupNet, GroupNetFeatures};
@@ -61,20 +61,11 @@ impl Predictor for GroupNet {
             .total
     }
 
-    // One pass for both views: their graphs are shared.
-    fn separate_views(&self) -> bool {
-        false
-    }
-
     fn keeps_clean_anchor(&self) -> bool {
         self.settings().noisy_anchor == DecoderAnchor::Clean
     }
 
-    fn encode_views(
-        &self,
-        clean: &Observed,
-        noisy: &Observed,
-    ) -> (GroupNetFeatures, GroupNetFeatures) {
+    fn encode_views(&self, clean: &Observed, noisy: &Observed) -> Views<GroupNetFeatures> {
         check_agents(clean);
         let b = clean.past.dims()[0];
         let both = Tensor::cat(vec![clean.past.clone(), noisy.past.clone()], 0);
@@ -103,6 +94,7 @@ impl Predictor for GroupNet {
             scenes: b,
             agents: n,
         };
-        (clean_f, noisy_f)
+        // One pass for both views: their graphs are shared.
+        Views::shared(clean_f, noisy_f)
     }
 }

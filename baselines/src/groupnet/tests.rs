@@ -207,7 +207,7 @@ fn noisy_view_anchor_is_a_setting() {
         let model = GroupNetConfig::new()
             .with_noisy_anchor(anchor)
             .init(&device);
-        let (c, n) = model.encode_views(&batch.observed, &noisy);
+        let (c, n) = model.encode_views(&batch.observed, &noisy).into_pair();
         let (ca, na) = (floats(c.anchor.clone()), floats(n.anchor.clone()));
         assert!(
             ca.iter()

@@ -44,7 +44,7 @@ mod tests {
         let noisy = batch
             .observed
             .with_past(batch.observed.past.clone().add_scalar(0.3));
-        let (a, b) = p.encode_views(&batch.observed, &noisy);
+        let (a, b) = p.encode_views(&batch.observed, &noisy).into_pair();
         let (a2, b2) = (p.encode(&batch.observed), p.encode(&noisy));
         for (x, y) in [
             (a.mean, a2.mean),

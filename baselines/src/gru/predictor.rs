@@ -1,6 +1,6 @@
 use burn::prelude::*;
 use burn::tensor::Distribution;
-use sswnp::{Observed, Predictor, Target};
+use sswnp::{Observed, Predictor, Target, Views};
 
 use super::model::{GruFeatures, GruPredictor};
 
@@ -19,21 +19,17 @@ impl Predictor for GruPredictor {
         )
     }
 
-    // One pass for both views: their graphs are shared.
-    fn separate_views(&self) -> bool {
-        false
-    }
-
     // Agents are encoded independently, so both views can share one pass: half the GRU
     // launches, which is what dominates at these sizes.
-    fn encode_views(&self, clean: &Observed, noisy: &Observed) -> (GruFeatures, GruFeatures) {
+    fn encode_views(&self, clean: &Observed, noisy: &Observed) -> Views<GruFeatures> {
         let s = clean.agents.len();
         let f = self.features(
             Tensor::cat(vec![clean.past.clone(), noisy.past.clone()], 0),
             Tensor::cat(vec![clean.past_mask.clone(), noisy.past_mask.clone()], 0),
             Tensor::cat(vec![clean.agent_mask.clone(), noisy.agent_mask.clone()], 0),
         );
-        (f.narrow_scenes(0, s), f.narrow_scenes(s, s))
+        // One pass for both views: their graphs are shared.
+        Views::shared(f.narrow_scenes(0, s), f.narrow_scenes(s, s))
     }
 
     fn agent_features(&self, f: &GruFeatures) -> Tensor<3> {

@@ -8,7 +8,7 @@
 //!   noise. The scene features are unchanged.
 
 use burn::prelude::*;
-use sswnp::{Observed, Predictor, Target};
+use sswnp::{Observed, Predictor, Target, Views};
 
 use super::model::{Ssagcn, SsagcnFeatures};
 use super::st_block::BLOCK_CHANNELS;
@@ -53,15 +53,10 @@ impl Predictor for Ssagcn {
         true
     }
 
-    // One pass for both views: their graphs are shared.
-    fn separate_views(&self) -> bool {
-        false
-    }
-
     /// Both views in one batched pass. The noisy view keeps the clean anchor, so its target
     /// displacements (and decoded positions) start from the clean last observed point, as the
     /// original's `V_tr` does (spec §6.5).
-    fn encode_views(&self, clean: &Observed, noisy: &Observed) -> (SsagcnFeatures, SsagcnFeatures) {
+    fn encode_views(&self, clean: &Observed, noisy: &Observed) -> Views<SsagcnFeatures> {
         let s = clean.agents.len();
         let both = Observed {
             past: Tensor::cat(vec![clean.past.clone(), noisy.past.clone()], 0),
@@ -77,7 +72,8 @@ impl Predictor for Ssagcn {
             agent_mask: x.agent_mask.narrow(0, from, s),
             agents: x.agents[from..from + s].to_vec(),
         };
-        (half(f.clone(), 0), half(f, s))
+        // One pass for both views: their graphs are shared.
+        Views::shared(half(f.clone(), 0), half(f, s))
     }
 }
 
@@ -138,7 +134,7 @@ mod tests {
             &d,
         ) * b.observed.past_mask.clone().reshape([2, 5, 8, 1]);
         let noisy = b.observed.with_past(b.observed.past.clone() + noise);
-        let (fc, fnz) = m.encode_views(&b.observed, &noisy);
+        let (fc, fnz) = m.encode_views(&b.observed, &noisy).into_pair();
         let alone = m.encode(&noisy);
         let diff = (fnz.st.clone() - alone.st).abs().max().into_scalar::<f32>() as f64;
         assert!(diff < 1e-5, "{diff}");
