@@ -1123,8 +1123,26 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
         "full" | "quick" => model.to_string(),
         tag => format!("{model}-{tag}"),
     };
-    let md_path = out.join(format!("{stem}.md"));
-    let csv_path = out.join(format!("{stem}.csv"));
+    let mut md_path = out.join(format!("{stem}.md"));
+    // A table is rebuilt from the runs on this machine: one that cites fewer runs than the
+    // table already there (a new user's two splits against a committed five) must not replace
+    // it. It goes beside its runs instead.
+    if let Some(old) = std::fs::read_to_string(&md_path)
+        .ok()
+        .and_then(|t| cited_runs(&t))
+        .filter(|old| *old > runs_wall.0)
+    {
+        let beside = a.runs_dir.join(t.name).join(a.profile.tag());
+        std::fs::create_dir_all(&beside)
+            .with_context(|| format!("creating {}", beside.display()))?;
+        println!(
+            "{} cites {old} finished runs and this table {}: it is kept as it is, and this table goes beside the runs",
+            md_path.display(),
+            runs_wall.0
+        );
+        md_path = beside.join(format!("{stem}.md"));
+    }
+    let csv_path = md_path.with_extension("csv");
     // Beside and renamed, so a crash never truncates an earlier complete table.
     for (path, text) in [(&md_path, &md), (&csv_path, &csv)] {
         let tmp = path.with_extension("partial");
@@ -1134,6 +1152,12 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
     println!("{md}");
     println!("wrote {} and {}", md_path.display(), csv_path.display());
     Ok(())
+}
+
+/// How many finished runs a written table says it holds (its header's "… N runs below").
+fn cited_runs(table: &str) -> Option<usize> {
+    let head = &table[..table.find(" runs below")?];
+    head.rsplit(' ').next()?.parse().ok()
 }
 
 /// The original schedule's cost on this device, extrapolated from a window-capped learning run:
@@ -1802,6 +1826,22 @@ mod tests {
         assert_eq!(head_skill(&write("B"), 2), None);
     }
 
+    /// The run count of a table's header, in the current wording and the older one.
+    #[test]
+    fn a_tables_header_says_how_many_runs_it_cites() {
+        assert_eq!(
+            cited_runs(
+                "- written at commit x by `y` (the processes that finished the 12 runs below: 3502 s"
+            ),
+            Some(12)
+        );
+        assert_eq!(
+            cited_runs("(training and test evaluation of the 30 runs below: 6711 s in all"),
+            Some(30)
+        );
+        assert_eq!(cited_runs("# no header"), None);
+    }
+
     /// `--plan` trains nothing and writes nothing; each printed command names one run, with the
     /// profile's flags, and reproduces that run's directory.
     #[test]
@@ -1955,6 +1995,20 @@ mod tests {
             device: device.clone(),
             device_name: device_name.clone(),
         };
+        // A committed table of more runs than this reproduction has is never replaced.
+        let committed = tmp.path().join("results/eth/quick/gru.md");
+        std::fs::create_dir_all(committed.parent().unwrap()).unwrap();
+        let text = "# gru\n- written (the processes that finished the 99 runs below: 1 s)\n";
+        std::fs::write(&committed, text).unwrap();
+        run(args(false)).unwrap();
+        assert_eq!(std::fs::read_to_string(&committed).unwrap(), text);
+        let beside = tmp.path().join("runs/eth-gru/quick/gru.md");
+        assert_eq!(
+            cited_runs(&std::fs::read_to_string(&beside).unwrap()),
+            Some(1)
+        );
+        // Without it the table lands in results/ (the finished run is skipped, not retrained).
+        std::fs::remove_file(&committed).unwrap();
         run(args(false)).unwrap();
         // The tables come with one validation plot per logged metric.
         let pngs: Vec<String> = walk_files(&tmp.path().join("results"))
