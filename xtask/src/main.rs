@@ -21,6 +21,7 @@ mod run;
 mod status;
 mod sweep;
 mod viz;
+mod weights;
 
 use std::path::PathBuf;
 
@@ -218,6 +219,19 @@ enum Command {
         /// The folder searched for run directories (any holding a config.ron).
         #[arg(default_value = "runs")]
         dir: PathBuf,
+    },
+    /// The trained weights behind the committed tables: every finished run's best.bpk with its
+    /// SHA-256 and test numbers; --write keeps them in DIR/WEIGHTS.sha256, --check verifies it.
+    Weights {
+        /// The folder searched for run directories.
+        #[arg(default_value = "runs")]
+        dir: PathBuf,
+        /// Write DIR/WEIGHTS.sha256.
+        #[arg(long, conflicts_with = "check")]
+        write: bool,
+        /// Check the files DIR/WEIGHTS.sha256 lists.
+        #[arg(long)]
+        check: bool,
     },
 }
 
@@ -675,6 +689,7 @@ fn main() -> Result<()> {
             println!("wrote {}", out.display());
             Ok(())
         }
+        Command::Weights { dir, write, check } => weights::run(&dir, write, check),
         Command::Status { dir } => {
             let n = match status::write_status(&dir, &mut std::io::stdout().lock()) {
                 // `xtask status | head` closes the pipe early: the reader has what it wanted.
