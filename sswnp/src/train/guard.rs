@@ -135,9 +135,4 @@ impl NonFiniteGuard {
     pub fn first(&self) -> Option<NonFiniteEvent> {
         self.first.lock().unwrap_or_else(|e| e.into_inner()).clone()
     }
-
-    /// The policy.
-    pub fn policy(&self) -> NonFinitePolicy {
-        self.policy
-    }
 }

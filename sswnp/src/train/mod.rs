@@ -36,18 +36,17 @@ use burn::train::renderer::MetricsRenderer;
 use burn::train::{Learner, MetricEarlyStoppingStrategy, StoppingCondition, SupervisedTraining};
 use serde::{Deserialize, Serialize};
 
-pub use checkpoint::{
-    ResumePoint, SkippedCheckpoint, check_epoch_checkpoint, complete_checkpoint_epochs,
-    drop_curves_after, load_module_checked, resume_point,
-};
+// What a user of `fit` calls or reads; the loop's own machinery (resume points, the
+// non-finite guard, the metric adaptors) stays inside.
+use checkpoint::{ResumePoint, drop_curves_after, resume_point};
+pub use checkpoint::{SkippedCheckpoint, complete_checkpoint_epochs, load_module_checked};
 pub use clip::clip_grad_global_norm;
 pub use curves::{CURVES_CSV, Curve, CurvePoint, read_curves, write_curves_csv};
-pub use guard::{
-    MAX_NAMED_PARAMETERS, NonFiniteEvent, NonFiniteGuard, NonFinitePolicy, NonFiniteTerm,
-};
+pub(crate) use guard::NonFiniteGuard;
+pub use guard::{NonFiniteEvent, NonFinitePolicy, NonFiniteTerm};
 pub use loader::EpochLoader;
 pub use metric::{DisplacementMetric, ScalarMetric};
-pub use output::{DisplacementInput, ScalarInput, ScalarKind, SswnpOutput};
+pub use output::SswnpOutput;
 pub use renderer::EpochLogRenderer;
 
 use crate::metrics::MinReduction;
