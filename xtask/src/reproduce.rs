@@ -2159,6 +2159,21 @@ fn study_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
                 let v = study_values(a, runs, sel)?;
                 let (pa, pf) = study_paired(&b.clean, &v.clean);
                 let (pn, _) = study_paired(&b.noisy, &v.noisy);
+                // B's own row has no difference to B; a column without values reads "–".
+                let against_b = |d: &[f64]| {
+                    if *name == "B" {
+                        "–".to_string()
+                    } else {
+                        fmt_diff(d)
+                    }
+                };
+                let ms_or_dash = |v: &[f64]| {
+                    if v.is_empty() {
+                        "–".to_string()
+                    } else {
+                        fmt_ms(v)
+                    }
+                };
                 let col = |x: &[(u64, f64, f64)], i: usize| -> Vec<f64> {
                     x.iter().map(|r| if i == 0 { r.1 } else { r.2 }).collect()
                 };
@@ -2166,11 +2181,7 @@ fn study_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
                     md,
                     "| {name} | {} | {} | {} / {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                     v.clean.len(),
-                    if v.valid.is_empty() {
-                        "–".to_string()
-                    } else {
-                        fmt_ms(&v.valid)
-                    },
+                    ms_or_dash(&v.valid),
                     fmt_ms(&col(&v.clean, 0)),
                     fmt_ms(&col(&v.clean, 1)),
                     v.clean
@@ -2178,16 +2189,8 @@ fn study_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
                         .map(|r| format!("{:.3}", r.1))
                         .collect::<Vec<_>>()
                         .join(", "),
-                    if *name == "B" {
-                        "–".into()
-                    } else {
-                        fmt_diff(&pa)
-                    },
-                    if *name == "B" {
-                        "–".into()
-                    } else {
-                        fmt_diff(&pf)
-                    },
+                    against_b(&pa),
+                    against_b(&pf),
                     if v.noisy.is_empty() {
                         "–".to_string()
                     } else {
@@ -2197,16 +2200,8 @@ fn study_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
                             fmt_ms(&col(&v.noisy, 1))
                         )
                     },
-                    if *name == "B" {
-                        "–".into()
-                    } else {
-                        fmt_diff(&pn)
-                    },
-                    if v.head.is_empty() {
-                        "–".to_string()
-                    } else {
-                        fmt_ms(&v.head)
-                    },
+                    against_b(&pn),
+                    ms_or_dash(&v.head),
                     v.best
                         .iter()
                         .map(|e| e.to_string())

@@ -847,6 +847,25 @@ pub(crate) mod test_runs {
         .unwrap()
     }
 
+    /// `train` of `exp` in a run directory that already holds a run (its own data folder).
+    fn train_again(
+        run: &Path,
+        exp: &Experiment,
+        resume: bool,
+        device: &Device,
+    ) -> Result<TrainSummary> {
+        train(TrainArgs {
+            exp,
+            data_dir: run,
+            run_dir: run,
+            resume,
+            device,
+            label: "test-run".into(),
+            lines: true,
+            kill_after_epoch: None,
+        })
+    }
+
     /// Two epochs of the synthetic GRU in a temporary directory (kept alive by the guard).
     fn two_epoch_run() -> (Device, tempfile::TempDir, PathBuf, TrainSummary) {
         let device = Device::flex();
@@ -921,43 +940,62 @@ pub(crate) mod test_runs {
         assert_eq!(by(Selection::ValidLoss).epoch, argmin("Loss"));
         assert_eq!(by(Selection::ValidMinAde).epoch, argmin("minADE@5"));
         assert_eq!(fit.best_epoch, by(Selection::ValidMinAde).epoch);
-        let args = |source| EvalArgs {
-            source,
-            part: "test".into(),
-            // The training's seed: `train` tests with it.
-            req: EvalRequest {
-                seed: 42,
-                ..Default::default()
+        // best.bpk is the minADE rule's model; the loss rule's is its own file, tested at
+        // its own epoch. (Files, not sampled numbers: tests running beside this one draw from
+        // the same process-wide RNG, so two evaluations here need not draw alike.)
+        let bytes = |f: &str| std::fs::read(run.join(f)).unwrap();
+        assert_eq!(bytes("best.bpk"), bytes(Selection::ValidMinAde.file_name()));
+        let loss = by(Selection::ValidLoss);
+        let ck = |e: usize| bytes(&format!("checkpoint/model-{e}.bpk"));
+        if run
+            .join(format!("checkpoint/model-{}.bpk", loss.epoch))
+            .exists()
+        {
+            assert_eq!(bytes(Selection::ValidLoss.file_name()), ck(loss.epoch));
+        }
+        let other = &summary.test_by;
+        assert_eq!(other.len(), 1, "the loss rule's test");
+        assert_eq!(
+            (other[0].selection, other[0].epoch),
+            (Selection::ValidLoss, loss.epoch)
+        );
+        assert_eq!(
+            summary.best_epoch_under(Some(Selection::ValidLoss)),
+            Some(loss.epoch)
+        );
+        assert_eq!(
+            summary
+                .test_under(Some(Selection::ValidLoss))
+                .map(|t| t.min_ade),
+            Some(other[0].test.min_ade)
+        );
+        if loss.epoch == fit.best_epoch {
+            assert_eq!(
+                other[0].test.min_ade,
+                summary.test.as_ref().unwrap().min_ade
+            );
+        }
+        // `eval --selection` reads each rule's file.
+        let args = |selection| EvalArgs {
+            source: EvalSource::RunSelected {
+                dir: run.clone(),
+                selection,
             },
+            part: "test".into(),
+            req: EvalRequest::default(),
             test_noise: vec![0.0],
             save_predictions: None,
             data_dir: run.clone(),
         };
-        let of = |sel| {
-            eval(
-                &args(EvalSource::RunSelected {
-                    dir: run.clone(),
-                    selection: sel,
-                }),
-                &device,
-            )
-            .unwrap()[0]
-                .min_ade
-        };
-        let best = eval(&args(EvalSource::Run(run.clone())), &device).unwrap()[0].min_ade;
-        assert_eq!(best, of(Selection::ValidMinAde));
-        assert_eq!(summary.test.as_ref().unwrap().min_ade, best);
-        assert_eq!(
-            summary
-                .test_under(Some(Selection::ValidLoss))
-                .unwrap()
-                .min_ade,
-            of(Selection::ValidLoss)
+        for sel in [Selection::ValidLoss, Selection::ValidMinAde] {
+            assert!(eval(&args(sel), &device).is_ok());
+        }
+        std::fs::remove_file(run.join(Selection::ValidLoss.file_name())).unwrap();
+        let e = format!(
+            "{:#}",
+            eval(&args(Selection::ValidLoss), &device).unwrap_err()
         );
-        assert_eq!(
-            summary.best_epoch_under(Some(Selection::ValidLoss)),
-            Some(by(Selection::ValidLoss).epoch)
-        );
+        assert!(e.contains("best-valid-loss.bpk: no such file"), "{e}");
         // Without the metric there is no minADE rule to select by.
         let mut bad = sswnp::train::TrainingConfig {
             selection: Selection::ValidMinAde,
@@ -1006,17 +1044,7 @@ pub(crate) mod test_runs {
         // The lock of a training in progress (another process's, as far as `train` can tell:
         // the lock is per open file).
         let held = lock_run_dir(&run).unwrap();
-        let e = train(TrainArgs {
-            exp: &exp,
-            data_dir: &run,
-            run_dir: &run,
-            resume: true,
-            device: &device,
-            label: "test-run".into(),
-            lines: true,
-            kill_after_epoch: None,
-        })
-        .unwrap_err();
+        let e = train_again(&run, &exp, true, &device).unwrap_err();
         let msg = format!("{e:#}");
         assert!(
             msg.contains("another process is training") && msg.contains(&run.display().to_string()),
@@ -1040,17 +1068,7 @@ pub(crate) mod test_runs {
         let summary = std::fs::read_to_string(run.join("summary.json")).unwrap();
         let mut other = crate::experiment::load(&run.join("config.ron")).unwrap();
         other.training.as_mut().unwrap().batch_size += 1;
-        let e = train(TrainArgs {
-            exp: &other,
-            data_dir: &run,
-            run_dir: &run,
-            resume: false,
-            device: &device,
-            label: "test-run".into(),
-            lines: true,
-            kill_after_epoch: None,
-        })
-        .unwrap_err();
+        let e = train_again(&run, &other, false, &device).unwrap_err();
         let msg = format!("{e:#}");
         assert!(msg.contains("another config"), "{msg}");
         assert!(msg.contains("batch_size"), "{msg}");
