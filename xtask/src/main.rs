@@ -176,6 +176,9 @@ enum Command {
         /// Experiment config (RON).
         #[arg(long)]
         config: PathBuf,
+        /// ETH-UCY configs: the split (eth, hotel, univ, zara1, zara2) instead of the config's.
+        #[arg(long)]
+        split: Option<String>,
         /// ω values, comma-separated.
         #[arg(long, value_delimiter = ',', required = true)]
         omega: Vec<f64>,
@@ -655,6 +658,7 @@ fn main() -> Result<()> {
         }
         Command::Sweep {
             config,
+            split,
             omega,
             lambda,
             seeds,
@@ -665,6 +669,7 @@ fn main() -> Result<()> {
             let (_, device) = device::resolve(common.device.as_deref())?;
             sweep::run(sweep::Args {
                 config,
+                split,
                 omegas: omega,
                 lambdas: lambda,
                 seeds,

@@ -1,8 +1,9 @@
 //! `cargo xtask sweep`: a grid over ω and λ (and seeds) for one experiment config, every point
 //! trained through `train` and scored on the validation part with the model's own protocol;
 //! the point of lowest validation minADE is selected (the paper: ω's "determination could
-//! involve the use of cross-validation"). The test numbers are reported beside, never used to
-//! select. Resumable: a finished grid point is not retrained.
+//! involve the use of cross-validation"). Test numbers are reported for the selected point and
+//! the baseline only: the other points' test numbers would invite choosing on test. Resumable:
+//! a finished grid point is not retrained.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -18,6 +19,8 @@ use crate::run::{EvalArgs, EvalSource, TrainArgs, read_summary};
 /// Options of one sweep.
 pub struct Args {
     pub config: PathBuf,
+    /// ETH-UCY configs: the split to sweep on instead of the config's.
+    pub split: Option<String>,
     pub omegas: Vec<f64>,
     pub lambdas: Vec<f64>,
     pub seeds: u64,
@@ -54,7 +57,13 @@ pub fn run(a: Args) -> Result<()> {
     {
         bail!("sweep: ω and λ must be finite and >= 0");
     }
-    let base = crate::experiment::load(&a.config)?;
+    let mut base = crate::experiment::load(&a.config)?;
+    if let Some(s) = &a.split {
+        base.data
+            .set_split(s)
+            .with_context(|| format!("--split {s} with {}", a.config.display()))?;
+        base.name = format!("{}-{s}", base.name);
+    }
     let root = a
         .run_dir
         .clone()
@@ -135,27 +144,34 @@ pub fn run(a: Args) -> Result<()> {
     Ok(())
 }
 
+fn or_dash(s: String) -> String {
+    if s.is_empty() { "–".into() } else { s }
+}
+
 fn mean(v: impl Iterator<Item = f64>) -> f64 {
     let v: Vec<f64> = v.collect();
     v.iter().sum::<f64>() / v.len().max(1) as f64
 }
 
-fn write(root: &Path, base: &Experiment, points: &[Point], a: &Args) -> Result<()> {
-    // Aggregate over seeds per grid point, in grid order.
+/// One grid point aggregated over its seeds.
+struct Row {
+    omega: Option<f64>,
+    lambda: Option<f64>,
+    seeds: usize,
+    v_ade: f64,
+    v_fde: f64,
+    t_ade: f64,
+    t_fde: f64,
+}
+
+/// The grid points' means over seeds, in grid order, and the selected one (lowest finite
+/// validation minADE; the baseline can be it).
+fn aggregate(points: &[Point]) -> (Vec<Row>, Option<usize>) {
     let mut keys: Vec<(Option<f64>, Option<f64>)> = Vec::new();
     for p in points {
         if !keys.contains(&(p.omega, p.lambda)) {
             keys.push((p.omega, p.lambda));
         }
-    }
-    struct Row {
-        omega: Option<f64>,
-        lambda: Option<f64>,
-        seeds: usize,
-        v_ade: f64,
-        v_fde: f64,
-        t_ade: f64,
-        t_fde: f64,
     }
     let rows: Vec<Row> = keys
         .iter()
@@ -175,12 +191,65 @@ fn write(root: &Path, base: &Experiment, points: &[Point], a: &Args) -> Result<(
             }
         })
         .collect();
-    let best = rows
-        .iter()
+    let best = select(&rows);
+    (rows, best)
+}
+
+/// The row of lowest finite validation minADE (the baseline can be it).
+fn select(rows: &[Row]) -> Option<usize> {
+    rows.iter()
         .enumerate()
         .filter(|(_, r)| r.v_ade.is_finite())
         .min_by(|a, b| a.1.v_ade.total_cmp(&b.1.v_ade))
-        .map(|(i, _)| i);
+        .map(|(i, _)| i)
+}
+
+/// The table's rows (Markdown) and the CSV: test numbers for the selected point and the
+/// baseline only.
+fn render(rows: &[Row], best: Option<usize>) -> Result<(String, String)> {
+    let mut md = String::new();
+    let mut csv =
+        String::from("omega,lambda,seeds,valid_ade,valid_fde,test_ade,test_fde,selected\n");
+    for (i, r) in rows.iter().enumerate() {
+        let sel = if Some(i) == best { "**←**" } else { "" };
+        let o = |x: Option<f64>| x.map(|v| v.to_string()).unwrap_or_else(|| "B".into());
+        let shown = Some(i) == best || r.omega.is_none();
+        let t = |x: f64, digits: usize| {
+            if shown {
+                format!("{x:.digits$}")
+            } else {
+                String::new()
+            }
+        };
+        writeln!(
+            md,
+            "| {} | {} | {} | {:.4} | {:.4} | {} | {} | {sel} |",
+            o(r.omega),
+            o(r.lambda),
+            r.seeds,
+            r.v_ade,
+            r.v_fde,
+            or_dash(t(r.t_ade, 4)),
+            or_dash(t(r.t_fde, 4))
+        )?;
+        writeln!(
+            csv,
+            "{},{},{},{:.6},{:.6},{},{},{}",
+            o(r.omega),
+            o(r.lambda),
+            r.seeds,
+            r.v_ade,
+            r.v_fde,
+            t(r.t_ade, 6),
+            t(r.t_fde, 6),
+            Some(i) == best
+        )?;
+    }
+    Ok((md, csv))
+}
+
+fn write(root: &Path, base: &Experiment, points: &[Point], a: &Args) -> Result<()> {
+    let (rows, best) = aggregate(points);
     let first = &points[0].valid;
     let mut md = String::new();
     writeln!(
@@ -191,7 +260,7 @@ fn write(root: &Path, base: &Experiment, points: &[Point], a: &Args) -> Result<(
     writeln!(md)?;
     writeln!(
         md,
-        "- config `{}`, seeds 0..{}, epochs {}; every point trained by `train`, scored on the validation part ({}, K {}); selection: lowest mean validation minADE (test shown, never used to select)",
+        "- config `{}`, seeds 0..{}, epochs {}; every point trained by `train`, scored on the validation part ({}, K {}); selection: lowest mean validation minADE; test shown for the selected point and B only",
         a.config.display(),
         a.seeds,
         base.training().epochs.max(a.epochs.unwrap_or(0)),
@@ -208,35 +277,8 @@ fn write(root: &Path, base: &Experiment, points: &[Point], a: &Args) -> Result<(
         "| ω | λ | seeds | valid minADE | valid minFDE | test minADE | test minFDE | selected |"
     )?;
     writeln!(md, "|---|---|---|---|---|---|---|---|")?;
-    let mut csv =
-        String::from("omega,lambda,seeds,valid_ade,valid_fde,test_ade,test_fde,selected\n");
-    for (i, r) in rows.iter().enumerate() {
-        let sel = if Some(i) == best { "**←**" } else { "" };
-        let o = |x: Option<f64>| x.map(|v| v.to_string()).unwrap_or_else(|| "B".into());
-        writeln!(
-            md,
-            "| {} | {} | {} | {:.4} | {:.4} | {:.4} | {:.4} | {sel} |",
-            o(r.omega),
-            o(r.lambda),
-            r.seeds,
-            r.v_ade,
-            r.v_fde,
-            r.t_ade,
-            r.t_fde
-        )?;
-        writeln!(
-            csv,
-            "{},{},{},{:.6},{:.6},{:.6},{:.6},{}",
-            o(r.omega),
-            o(r.lambda),
-            r.seeds,
-            r.v_ade,
-            r.v_fde,
-            r.t_ade,
-            r.t_fde,
-            Some(i) == best
-        )?;
-    }
+    let (body, csv) = render(&rows, best)?;
+    md.push_str(&body);
     for (name, text) in [("sweep.md", &md), ("sweep.csv", &csv)] {
         let path = root.join(name);
         let tmp = path.with_extension("partial");
@@ -290,4 +332,57 @@ fn write(root: &Path, base: &Experiment, points: &[Point], a: &Args) -> Result<(
         println!("wrote {}", root.join("sweep.png").display());
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(omega: Option<f64>, v_ade: f64, t_ade: f64) -> Row {
+        Row {
+            omega,
+            lambda: omega.map(|_| 0.1),
+            seeds: 1,
+            v_ade,
+            v_fde: 2.0 * v_ade,
+            t_ade,
+            t_fde: 2.0 * t_ade,
+        }
+    }
+
+    #[test]
+    fn only_the_selected_point_and_the_baseline_show_test_numbers() {
+        // The point with the lowest test error (ω 0.2) is not the validation's choice (ω 0.01):
+        // its test number must not be printed, or a reader could choose on test.
+        let rows = vec![
+            row(None, 0.40, 0.50),
+            row(Some(0.01), 0.35, 0.47),
+            row(Some(0.2), 0.38, 0.41),
+            row(Some(0.5), f64::NAN, 0.30),
+        ];
+        let best = select(&rows);
+        assert_eq!(best, Some(1));
+        let (md, csv) = render(&rows, best).unwrap();
+        assert!(
+            md.contains("| B | B | 1 | 0.4000 | 0.8000 | 0.5000 | 1.0000 |  |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| 0.01 | 0.1 | 1 | 0.3500 | 0.7000 | 0.4700 | 0.9400 | **←** |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| 0.2 | 0.1 | 1 | 0.3800 | 0.7600 | – | – |  |"),
+            "{md}"
+        );
+        assert!(!md.contains("0.41") && !csv.contains("0.41"), "{md}\n{csv}");
+        assert!(
+            !md.contains("0.30") && !csv.contains("0.3000"),
+            "{md}\n{csv}"
+        );
+        assert!(
+            csv.contains("\n0.2,0.1,1,0.380000,0.760000,,,false\n"),
+            "{csv}"
+        );
+    }
 }
