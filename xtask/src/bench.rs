@@ -120,7 +120,7 @@ fn vm_hwm_mib() -> f64 {
 
 /// The hidden `bench-memory` probe: one configuration in a fresh process.
 pub fn memory_probe(backend: &str, variant: &str) -> Result<()> {
-    let (_, device) = crate::device::resolve(Some(backend))?;
+    let (_, device) = sswnp_lab::device::resolve(Some(backend))?;
     let ad = device.autodiff();
     ad.seed(0);
     let scenes = generate(&SyntheticConfig {
@@ -307,7 +307,7 @@ pub fn graph_tern_probe(
             .map(|i| picked[i].clone())
             .collect();
     }
-    let (_, device) = crate::device::resolve(device)?;
+    let (_, device) = sswnp_lab::device::resolve(device)?;
     let ad = device.autodiff();
     ad.seed(0);
     if passes == 0 || passes > picked.len() {
@@ -467,7 +467,7 @@ pub fn run_graph_tern(
     if rounds == 0 {
         bail!("--graph-tern-rounds: expected at least 1");
     }
-    let (device_name, _) = crate::device::resolve(device)?;
+    let (device_name, _) = sswnp_lab::device::resolve(device)?;
     let mut rows: Vec<GraphTernProbe> = Vec::new();
     let mut round_ratios: Vec<(usize, Vec<f64>)> = Vec::new();
     for &n in passes {

@@ -12,8 +12,8 @@ mod mutate;
 
 use std::path::{Path, PathBuf};
 
-use crate::experiment;
 use mutate::{mutate_text, run_cases};
+use sswnp_lab::experiment;
 
 /// `origin:line:col` somewhere in the message.
 fn has_position(msg: &str, origin: &str) -> bool {
@@ -55,7 +55,7 @@ fn names_a_field(msg: &str) -> bool {
 }
 
 fn check(path: &Path) -> Result<(), String> {
-    match experiment::load(path) {
+    match experiment::load::<crate::models::ModelSpec>(path) {
         Ok(_) => Ok(()),
         Err(e) => {
             let msg = format!("{e:#}");
@@ -91,7 +91,7 @@ fn ron_configs_under_fire() {
     assert!(!files.is_empty(), "no configs in {}", dir.display());
     // The unmutated files load.
     for p in &files {
-        experiment::load(p).unwrap();
+        experiment::load::<crate::models::ModelSpec>(p).unwrap();
     }
     let bases: Vec<(String, Vec<u8>)> = files
         .iter()

@@ -104,7 +104,7 @@ fn probed(model: &GraphTern) -> Vec<(&'static str, Tensor<4>)> {
 }
 
 fn compute(a: &DeviceCheck, name: &str, scenes: &[sswnp::Scene]) -> Result<Computed> {
-    let (name, device) = crate::device::resolve(Some(name))?;
+    let (name, device) = sswnp_lab::device::resolve(Some(name))?;
     let load = |device: &Device| {
         sswnp_baselines::graph_tern::load_checkpoint(
             GraphTernConfig::new().init(device),

@@ -1,16 +1,9 @@
 //! `cargo xtask data …` end to end on the data directory (`SSWNP_DATA_DIR`; skipped when unset).
 
-#[path = "../src/data.rs"]
-#[allow(dead_code)]
-mod data;
-
-// `data.rs` draws its progress bars through `crate::progress`.
-#[path = "../src/progress.rs"]
-#[allow(dead_code)]
-mod progress;
-
-#[path = "../../datasets/tests/common/mod.rs"]
+#[path = "../../../datasets/tests/common/mod.rs"]
 mod common;
+
+use sswnp_lab::data;
 
 use clap::Parser;
 

@@ -53,8 +53,8 @@ impl RunStatus {
 }
 
 /// Reads one run directory (one holding a `config.ron`).
-pub fn run_status(root: &Path, dir: &Path) -> RunStatus {
-    let max_epochs = crate::experiment::load(&dir.join("config.ron"))
+pub fn run_status<R: crate::registry::Registry>(root: &Path, dir: &Path) -> RunStatus {
+    let max_epochs = crate::experiment::load::<R>(&dir.join("config.ron"))
         .ok()
         .map(|e| e.training().epochs);
     let valid: Vec<(usize, f64)> = sswnp::train::read_curves(dir)
@@ -132,10 +132,13 @@ fn hours(s: Option<f64>) -> String {
 }
 
 /// Writes the status table of every run under `root`.
-pub fn write_status(root: &Path, out: &mut dyn Write) -> Result<usize> {
+pub fn write_status<R: crate::registry::Registry>(
+    root: &Path,
+    out: &mut dyn Write,
+) -> Result<usize> {
     let runs: Vec<RunStatus> = find_runs(root)?
         .iter()
-        .map(|d| run_status(root, d))
+        .map(|d| run_status::<R>(root, d))
         .collect();
     let w = runs
         .iter()
@@ -195,13 +198,14 @@ pub fn write_status(root: &Path, out: &mut dyn Write) -> Result<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testing::ModelSpec;
 
     /// A run directory as `train` leaves it part-way: config, two complete checkpoints, the
     /// validation curve and epoch times (epoch 2 timed twice: resumed after an interruption).
     fn fake_run(dir: &Path) {
-        let exp = crate::experiment::load(Path::new(concat!(
+        let exp = crate::experiment::load::<ModelSpec>(Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),
-            "/../configs/synthetic-gru.ron"
+            "/../../configs/synthetic-gru.ron"
         )))
         .unwrap();
         std::fs::create_dir_all(dir.join("checkpoint")).unwrap();
@@ -229,11 +233,11 @@ mod tests {
         let run = tmp.path().join("a/b/B-seed0");
         fake_run(&run);
         assert_eq!(find_runs(tmp.path()).unwrap(), vec![run.clone()]);
-        let max = crate::experiment::load(&run.join("config.ron"))
+        let max = crate::experiment::load::<ModelSpec>(&run.join("config.ron"))
             .unwrap()
             .training()
             .epochs;
-        let s = run_status(tmp.path(), &run);
+        let s = run_status::<ModelSpec>(tmp.path(), &run);
         assert_eq!(s.dir, Path::new("a/b/B-seed0"));
         assert_eq!(s.state, "in progress");
         assert_eq!(s.max_epochs, Some(max));
@@ -244,7 +248,7 @@ mod tests {
         assert_eq!(s.mean_epoch_s(), Some(200.0));
         assert_eq!(s.remaining_s(), Some((max - 2) as f64 * 200.0));
         let mut text = Vec::new();
-        assert_eq!(write_status(tmp.path(), &mut text).unwrap(), 1);
+        assert_eq!(write_status::<ModelSpec>(tmp.path(), &mut text).unwrap(), 1);
         let text = String::from_utf8(text).unwrap();
         assert!(text.contains("a/b/B-seed0"), "{text}");
         assert!(text.contains(&format!("2/{max}")), "{text}");
@@ -254,7 +258,7 @@ mod tests {
     #[test]
     fn a_missing_folder_is_an_error_naming_it() {
         let tmp = tempfile::tempdir().unwrap();
-        let err = write_status(&tmp.path().join("nope"), &mut Vec::new()).unwrap_err();
+        let err = write_status::<ModelSpec>(&tmp.path().join("nope"), &mut Vec::new()).unwrap_err();
         assert!(format!("{err:#}").contains("nope"), "{err:#}");
     }
 }

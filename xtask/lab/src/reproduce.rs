@@ -19,7 +19,7 @@ use burn::prelude::*;
 use crate::datasource::{DataSpec, EthUcySpec, NbaSpec, TrajnetSpec, WindowCap};
 use crate::experiment::{EvalSection, Experiment, SswnpSection};
 use crate::paper::{self, PaperRow};
-use crate::registry::ModelSpec;
+use crate::registry::Registry;
 use crate::run::{TrainArgs, TrainSummary, read_summary};
 use sswnp::train::Selection;
 use sswnp::{NoisyAnchor, ViewWeighting};
@@ -34,7 +34,7 @@ pub struct Target {
     pub dataset: &'static str,
     /// Splits, in table order.
     pub splits: &'static [&'static str],
-    /// Registered models of the table.
+    /// The table's own models: the default of `--models` (any registered model may be given).
     pub models: &'static [&'static str],
     /// The data section for one split.
     pub data: fn(split: &str) -> DataSpec,
@@ -54,7 +54,14 @@ pub struct Target {
 }
 
 /// Writes a target's further tables (markdown) for one model.
-pub type ExtraTables = fn(a: &Args, model: &str, md: &mut String) -> Result<()>;
+pub enum ExtraTables {
+    /// The NBA ablation and choice of ω (`nba`).
+    Nba,
+    /// TrajNet++'s collision rates (`trajnet`).
+    Trajnet,
+    /// The SSWNP study's variants against B (`eth-study`).
+    Study,
+}
 
 /// One way of training a model in a table.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -256,7 +263,7 @@ pub const TARGETS: &[Target] = &[
         },
         notes: &[("ssagcn", SSAGCN_NOTE), ("gru", GRU_NOTE)],
         extra_variants: STUDY,
-        extra_tables: Some(study_tables),
+        extra_tables: Some(ExtraTables::Study),
     },
     Target {
         name: "nba",
@@ -277,7 +284,7 @@ pub const TARGETS: &[Target] = &[
         },
         notes: &[],
         extra_variants: NBA_EXTRA,
-        extra_tables: Some(nba_tables),
+        extra_tables: Some(ExtraTables::Nba),
     },
     Target {
         name: "trajnet",
@@ -300,7 +307,7 @@ pub const TARGETS: &[Target] = &[
         },
         notes: &[],
         extra_variants: &[],
-        extra_tables: Some(trajnet_tables),
+        extra_tables: Some(ExtraTables::Trajnet),
     },
 ];
 
@@ -399,8 +406,8 @@ impl Profile {
     }
 }
 
-/// Options of one `reproduce`.
-pub struct Args {
+/// Options of one `reproduce`, for the models of the registry `R`.
+pub struct Args<R> {
     pub target: &'static Target,
     pub models: Vec<String>,
     pub splits: Vec<String>,
@@ -422,23 +429,51 @@ pub struct Args {
     pub runs_dir: PathBuf,
     pub device: Device,
     pub device_name: String,
+    pub models_of: std::marker::PhantomData<fn() -> R>,
+}
+
+/// The models a `reproduce` trains: those given (any registered model: a target's data and
+/// variants apply to every predictor), else the target's own that the registry knows.
+pub fn pick_models<R: Registry>(t: &Target, given: Vec<String>) -> Result<Vec<String>> {
+    let known = R::names();
+    if given.is_empty() {
+        let own: Vec<String> = t
+            .models
+            .iter()
+            .filter(|m| known.contains(m))
+            .map(|m| m.to_string())
+            .collect();
+        if own.is_empty() {
+            bail!(
+                "reproduce {}: none of its models ({}) is registered here; name yours with --models (registered: {})",
+                t.name,
+                t.models.join(", "),
+                known.join(", ")
+            );
+        }
+        return Ok(own);
+    }
+    for g in &given {
+        if !known.contains(&g.as_str()) {
+            bail!(
+                "--models: unknown model `{g}`; expected one of {}",
+                known.join(", ")
+            );
+        }
+    }
+    Ok(given)
 }
 
 /// The experiment of one (model, split, variant, seed), as `train --config` would read it.
-pub fn experiment(
+pub fn experiment<R: Registry>(
     t: &Target,
     model: &str,
     split: &str,
     variant: &str,
     seed: u64,
     p: &Profile,
-) -> Result<Experiment> {
-    let spec = ModelSpec::by_name(model).with_context(|| {
-        format!(
-            "unknown model `{model}`; expected one of {}",
-            ModelSpec::names().join(", ")
-        )
-    })?;
+) -> Result<Experiment<R>> {
+    let spec = R::named(model)?;
     let mut data = (t.data)(split);
     if p.quick {
         data.set_max_windows(Some(t.quick_windows));
@@ -516,7 +551,13 @@ pub fn experiment(
     Ok(exp)
 }
 
-fn run_dir(a: &Args, model: &str, split: &str, variant: &str, seed: u64) -> PathBuf {
+fn run_dir<R: Registry>(
+    a: &Args<R>,
+    model: &str,
+    split: &str,
+    variant: &str,
+    seed: u64,
+) -> PathBuf {
     split_dir(a, model, split).join(format!("{variant}-seed{seed}"))
 }
 
@@ -527,9 +568,14 @@ enum Outcome {
     Diverged,
 }
 
-fn run_one(a: &Args, exp: &Experiment, dir: &Path, label: &str) -> Result<Outcome> {
+fn run_one<R: Registry>(
+    a: &Args<R>,
+    exp: &Experiment<R>,
+    dir: &Path,
+    label: &str,
+) -> Result<Outcome> {
     let resolved = exp.clone().resolved()?;
-    let same_config = crate::experiment::load(&dir.join("config.ron"))
+    let same_config = crate::experiment::load::<R>(&dir.join("config.ron"))
         .ok()
         .is_some_and(|old| old == resolved);
     match read_summary(dir).filter(|_| same_config) {
@@ -581,7 +627,7 @@ fn run_one(a: &Args, exp: &Experiment, dir: &Path, label: &str) -> Result<Outcom
 }
 
 /// Runs `reproduce`.
-pub fn run(a: Args) -> Result<()> {
+pub fn run<R: Registry>(a: Args<R>) -> Result<()> {
     if a.target.models.is_empty() {
         bail!(
             "reproduce {}: no model of this table is registered yet",
@@ -597,7 +643,7 @@ pub fn run(a: Args) -> Result<()> {
                     .map(|v| v.name)
                     .filter(|v| a.variants.iter().any(|w| w == v))
                 {
-                    let exp = experiment(a.target, model, split, variant, seed, &a.profile)?;
+                    let exp = experiment::<R>(a.target, model, split, variant, seed, &a.profile)?;
                     let dir = run_dir(&a, model, split, variant, seed);
                     let label = format!("{}/{model}/{split}/{variant}/seed{seed}", a.target.name);
                     if a.tables_only {
@@ -637,9 +683,9 @@ pub fn run(a: Args) -> Result<()> {
 }
 
 /// Whether `dir` holds a finished run of `exp` (a summary written for the same config).
-fn is_finished(exp: &Experiment, dir: &Path) -> bool {
+fn is_finished<R: Registry>(exp: &Experiment<R>, dir: &Path) -> bool {
     let same = match (
-        crate::experiment::load(&dir.join("config.ron")),
+        crate::experiment::load::<R>(&dir.join("config.ron")),
         exp.clone().resolved(),
     ) {
         (Ok(old), Ok(new)) => old == new,
@@ -650,9 +696,16 @@ fn is_finished(exp: &Experiment, dir: &Path) -> bool {
 
 /// The command that trains exactly one run of this reproduction (and rebuilds the tables from
 /// every finished run after it): what `--plan` prints.
-fn plan_command(a: &Args, model: &str, split: &str, variant: &str, seed: u64) -> String {
+fn plan_command<R: Registry>(
+    a: &Args<R>,
+    model: &str,
+    split: &str,
+    variant: &str,
+    seed: u64,
+) -> String {
     format!(
-        "cargo xtask reproduce {}{} --models {model} --splits {split} --variants {variant} --seed {seed} --data-dir {} --runs-dir {} --out-dir {}",
+        "{} reproduce {}{} --models {model} --splits {split} --variants {variant} --seed {seed} --data-dir {} --runs-dir {} --out-dir {}",
+        crate::cli::program(),
         a.target.name,
         profile_flags(&a.profile),
         a.data_dir.display(),
@@ -670,7 +723,7 @@ struct Finished {
 }
 
 /// The finished runs of one (model, split, variant), over every seed found on disk.
-fn finished(a: &Args, model: &str, split: &str, variant: &str) -> Vec<Finished> {
+fn finished<R: Registry>(a: &Args<R>, model: &str, split: &str, variant: &str) -> Vec<Finished> {
     let dir = split_dir(a, model, split);
     let prefix = format!("{variant}-seed");
     let mut out = Vec::new();
@@ -683,7 +736,7 @@ fn finished(a: &Args, model: &str, split: &str, variant: &str) -> Vec<Finished> 
             continue;
         };
         // A run counts only if it is the experiment this profile generates.
-        let Ok(want) = experiment(a.target, model, split, variant, seed, &a.profile) else {
+        let Ok(want) = experiment::<R>(a.target, model, split, variant, seed, &a.profile) else {
             continue;
         };
         let run = e.path();
@@ -834,7 +887,7 @@ fn commit() -> String {
         .unwrap_or_else(|| "unknown".into())
 }
 
-fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
+fn write_tables<R: Registry>(a: &Args<R>, model: &str, wall: f64) -> Result<()> {
     let t = a.target;
     let out = if a.profile.quick {
         a.out_dir.join(t.results).join("quick")
@@ -842,7 +895,7 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
         a.out_dir.join(t.results)
     };
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    let sample = experiment(t, model, t.splits[0], "B", 0, &a.profile)?;
+    let sample = experiment::<R>(t, model, t.splits[0], "B", 0, &a.profile)?;
     let training = sample.training();
     let data_line = match &sample.data {
         DataSpec::Nba(n) => Some(n.describe(&a.data_dir).to_string()),
@@ -897,7 +950,8 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
     )?;
     writeln!(
         md,
-        "- evaluation: the model's own protocol (see `cargo xtask eval`), selection: **{}**{}; device: {}",
+        "- evaluation: the model's own protocol (see `{} eval`), selection: **{}**{}; device: {}",
+        crate::cli::program(),
         selection_words(
             a.table_selection.unwrap_or(training.selection),
             training.valid_k
@@ -920,8 +974,9 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
     }
     writeln!(
         md,
-        "- written at commit {} by `cargo xtask reproduce {}{}{}{}{} --models {model}` (the processes that finished the {} runs below: {:.0} s of training and test evaluation in all; a resumed run counts only its last process, its s/epoch every epoch; this invocation: {wall:.0} s); every run directory is under `{}`",
+        "- written at commit {} by `{} reproduce {}{}{}{}{} --models {model}` (the processes that finished the {} runs below: {:.0} s of training and test evaluation in all; a resumed run counts only its last process, its s/epoch every epoch; this invocation: {wall:.0} s); every run directory is under `{}`",
         commit(),
+        crate::cli::program(),
         t.name,
         profile_flags(&a.profile),
         // The table holds every finished run of its splits; the flag names what this
@@ -1114,8 +1169,11 @@ fn write_tables(a: &Args, model: &str, wall: f64) -> Result<()> {
             writeln!(md, "- {n}")?;
         }
     }
-    if let Some(extra) = t.extra_tables {
-        extra(a, model, &mut md)?;
+    match t.extra_tables {
+        Some(ExtraTables::Nba) => nba_tables(a, model, &mut md)?,
+        Some(ExtraTables::Trajnet) => trajnet_tables(a, model, &mut md)?,
+        Some(ExtraTables::Study) => study_tables(a, model, &mut md)?,
+        None => {}
     }
     noisy_environment_section(a, model, &out, &mut md)?;
     // One file per profile: a table of one recipe never replaces another's.
@@ -1164,10 +1222,10 @@ fn cited_runs(table: &str) -> Option<usize> {
 /// its mean epoch time per training window, times the full training part's windows and the
 /// original's epoch count. Epoch time here includes the validation pass, which shrinks with the
 /// cap too, so the per-window scaling holds for both.
-fn schedule_estimate(a: &Args, model: &str, cap: WindowCap) -> Result<String> {
+fn schedule_estimate<R: Registry>(a: &Args<R>, model: &str, cap: WindowCap) -> Result<String> {
     let t = a.target;
     let split = t.splits[0];
-    let full = experiment(t, model, split, B.name, 0, &Profile::default())?;
+    let full = experiment::<R>(t, model, split, B.name, 0, &Profile::default())?;
     let epochs = full.training().epochs;
     let windows = crate::datasource::load(&full.data, &a.data_dir)?
         .train
@@ -1246,7 +1304,7 @@ fn selection_words(sel: Selection, k: usize) -> String {
 /// Every validation curve of both variants, every seed, on one split: the loss in
 /// `{model}-{profile}-{split}-valid.png`, each other metric the model logs (e.g. minADE@6) in
 /// `{model}-{profile}-{split}-valid-{metric}.png`.
-fn plot_valid_curves(a: &Args, model: &str, split: &str, out: &Path) -> Result<()> {
+fn plot_valid_curves<R: Registry>(a: &Args<R>, model: &str, split: &str, out: &Path) -> Result<()> {
     let dir = split_dir(a, model, split);
     let mut runs = Vec::new();
     for (i, variant) in [B.name, SSWNP.name].iter().enumerate() {
@@ -1308,7 +1366,7 @@ fn plot_valid_curves(a: &Args, model: &str, split: &str, out: &Path) -> Result<(
 /// The noisy test environment for the first seed's B and B+SSWNP of a split: minADE/minFDE at
 /// test-noise levels 0, ω, 2ω (the split's training ω), 0.1, 0.2 and 0.5, as a table and a
 /// curve in `results/<target>/robustness/`.
-fn robustness(a: &Args, model: &str, split: &str) -> Result<()> {
+fn robustness<R: Registry>(a: &Args<R>, model: &str, split: &str) -> Result<()> {
     let seed = a.seeds[0];
     let dir = |v: &str| run_dir(a, model, split, v, seed);
     let (b, s) = (dir("B"), dir("B+SSWNP"));
@@ -1321,7 +1379,7 @@ fn robustness(a: &Args, model: &str, split: &str) -> Result<()> {
     levels.sort_by(f64::total_cmp);
     levels.dedup();
     let eval = |run: &Path| {
-        crate::run::eval(
+        crate::run::eval::<R>(
             &crate::run::EvalArgs {
                 source: crate::run::EvalSource::Run(run.to_path_buf()),
                 part: "test".into(),
@@ -1361,7 +1419,12 @@ fn robustness(a: &Args, model: &str, split: &str) -> Result<()> {
 
 /// The noisy-environment tables `robustness` wrote for this model's splits, with the paper's
 /// clean/noisy figures where it gives them (its test-noise scale is not stated).
-fn noisy_environment_section(a: &Args, model: &str, out: &Path, md: &mut String) -> Result<()> {
+fn noisy_environment_section<R: Registry>(
+    a: &Args<R>,
+    model: &str,
+    out: &Path,
+    md: &mut String,
+) -> Result<()> {
     let mut any = false;
     for split in a.target.splits {
         let path = out
@@ -1401,8 +1464,8 @@ fn noisy_environment_section(a: &Args, model: &str, out: &Path, md: &mut String)
 
 /// An evaluation of a finished run kept in `file` beside its `best.bpk` (evaluated again when
 /// older than it): `part` with `protocol` (`None`: the model's own).
-fn cached_eval(
-    a: &Args,
+fn cached_eval<R: Registry>(
+    a: &Args<R>,
     run: &Path,
     seed: u64,
     part: &str,
@@ -1428,8 +1491,8 @@ fn cached_eval(
 
 /// `source`'s evaluation kept in `file` (evaluated again when older than `weights`), at
 /// `test_noise` (data units added to the observed past; 0: the clean environment).
-fn cached_eval_of(
-    a: &Args,
+fn cached_eval_of<R: Registry>(
+    a: &Args<R>,
     source: crate::run::EvalSource,
     weights: &Path,
     part: &str,
@@ -1454,7 +1517,7 @@ fn cached_eval_of(
         (Some(_), None) => return kept(),
         _ => {}
     }
-    let mut r = crate::run::eval(
+    let mut r = crate::run::eval::<R>(
         &crate::run::EvalArgs {
             source,
             part: part.into(),
@@ -1474,13 +1537,13 @@ fn cached_eval_of(
 }
 
 /// The model's own protocol on the validation part (`valid-eval.json`).
-fn valid_eval(a: &Args, run: &Path, seed: u64) -> Result<crate::report::EvalJson> {
+fn valid_eval<R: Registry>(a: &Args<R>, run: &Path, seed: u64) -> Result<crate::report::EvalJson> {
     cached_eval(a, run, seed, "valid", None, "valid-eval.json")
 }
 
 /// Col-I / Col-II (%) of a run's test part from the `decode` protocol (`test-decode-eval.json`);
 /// `None` where the scenes have no neighbours.
-fn test_collisions(a: &Args, run: &Path, seed: u64) -> Result<Option<(f64, f64)>> {
+fn test_collisions<R: Registry>(a: &Args<R>, run: &Path, seed: u64) -> Result<Option<(f64, f64)>> {
     let r = cached_eval(
         a,
         run,
@@ -1493,7 +1556,7 @@ fn test_collisions(a: &Args, run: &Path, seed: u64) -> Result<Option<(f64, f64)>
 }
 
 /// The run directories of one (model, split) of this profile.
-fn split_dir(a: &Args, model: &str, split: &str) -> PathBuf {
+fn split_dir<R: Registry>(a: &Args<R>, model: &str, split: &str) -> PathBuf {
     a.runs_dir
         .join(a.target.name)
         .join(a.profile.tag())
@@ -1503,8 +1566,8 @@ fn split_dir(a: &Args, model: &str, split: &str) -> PathBuf {
 
 /// `eval_run(run directory, seed)` over a variant's finished runs that did not diverge, the
 /// pairs it returns collected.
-fn over_runs(
-    a: &Args,
+fn over_runs<R: Registry>(
+    a: &Args<R>,
     model: &str,
     split: &str,
     variant: &str,
@@ -1525,7 +1588,12 @@ fn over_runs(
 }
 
 /// Mean Col-I / Col-II over a variant's finished runs (`–` without neighbours).
-fn collision_text(a: &Args, model: &str, split: &str, variant: &str) -> Result<(String, String)> {
+fn collision_text<R: Registry>(
+    a: &Args<R>,
+    model: &str,
+    split: &str,
+    variant: &str,
+) -> Result<(String, String)> {
     let (c1, c2) = over_runs(a, model, split, variant, |run, seed| {
         test_collisions(a, run, seed)
     })?;
@@ -1560,7 +1628,7 @@ fn ade_fde(ade: &[f64], fde: &[f64]) -> String {
 
 /// The paper's NBA tables beside ours: the four horizons, the ablation (B, B+SC, B+SC+NP) and
 /// the choice of ω on held-out validation scenes.
-fn nba_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
+fn nba_tables<R: Registry>(a: &Args<R>, model: &str, md: &mut String) -> Result<()> {
     let split = a.target.splits[0];
     let runs = |v: &str| finished(a, model, split, v);
     let label = |h: f64| format!("{h:.1} s");
@@ -1678,6 +1746,7 @@ fn nba_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testing::ModelSpec;
 
     fn quick() -> Profile {
         Profile {
@@ -1691,7 +1760,7 @@ mod tests {
         let t = target("nba").unwrap();
         let names: Vec<_> = variants(t).iter().map(|v| v.name).collect();
         assert_eq!(names, ["B", "B+SSWNP", "B+SC", "omega1", "omega0.1"]);
-        let exp = |v: &str| experiment(t, "groupnet", "nba", v, 3, &quick()).unwrap();
+        let exp = |v: &str| experiment::<ModelSpec>(t, "groupnet", "nba", v, 3, &quick()).unwrap();
         let (b, s, sc, w1) = (exp("B"), exp("B+SSWNP"), exp("B+SC"), exp("omega1"));
         assert!(b.sswnp.is_none());
         let s_cfg = s.sswnp.clone().unwrap();
@@ -1706,7 +1775,7 @@ mod tests {
             assert_eq!(e.data, b.data);
             assert_eq!(e.training, b.training);
         }
-        assert!(experiment(t, "groupnet", "nba", "omega7", 0, &quick()).is_err());
+        assert!(experiment::<ModelSpec>(t, "groupnet", "nba", "omega7", 0, &quick()).is_err());
         // Other targets train B and B+SSWNP only.
         assert_eq!(variants(target("eth").unwrap()).len(), 2);
     }
@@ -1736,7 +1805,7 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(p.tag(), "e100-p15-clip10-selade");
-        let exp = |v: &str| experiment(t, "ssagcn", "zara1", v, 2, &p).unwrap();
+        let exp = |v: &str| experiment::<ModelSpec>(t, "ssagcn", "zara1", v, 2, &p).unwrap();
         let (b, b2, s, mean, clean_last, sc) = (
             exp("B"),
             exp("B-lr2x"),
@@ -1804,7 +1873,9 @@ mod tests {
         let write = |variant: &str| {
             let dir = tmp.path().join(variant);
             std::fs::create_dir_all(&dir).unwrap();
-            let exp = experiment(t, "ssagcn", "zara1", variant, 0, &Profile::default()).unwrap();
+            let exp =
+                experiment::<ModelSpec>(t, "ssagcn", "zara1", variant, 0, &Profile::default())
+                    .unwrap();
             std::fs::write(
                 dir.join("config.ron"),
                 crate::experiment::to_ron(&exp.resolved().unwrap()),
@@ -1819,11 +1890,11 @@ mod tests {
         };
         // zara1: ω = 0.1, so ω² = 0.01.
         let s = write("S-Mean");
-        assert!((head_skill(&s, 2).unwrap() - 0.4).abs() < 1e-12);
-        assert!((head_skill(&s, 1).unwrap() - 5.0).abs() < 1e-12);
-        assert_eq!(head_skill(&s, 3), None);
-        assert_eq!(head_skill(&write("B+SC-Mean"), 2), None);
-        assert_eq!(head_skill(&write("B"), 2), None);
+        assert!((head_skill::<ModelSpec>(&s, 2).unwrap() - 0.4).abs() < 1e-12);
+        assert!((head_skill::<ModelSpec>(&s, 1).unwrap() - 5.0).abs() < 1e-12);
+        assert_eq!(head_skill::<ModelSpec>(&s, 3), None);
+        assert_eq!(head_skill::<ModelSpec>(&write("B+SC-Mean"), 2), None);
+        assert_eq!(head_skill::<ModelSpec>(&write("B"), 2), None);
     }
 
     /// The run count of a table's header, in the current wording and the older one.
@@ -1868,6 +1939,7 @@ mod tests {
             runs_dir: tmp.path().join("runs"),
             device,
             device_name,
+            models_of: std::marker::PhantomData::<fn() -> ModelSpec>,
         };
         let cmd = plan_command(&a, "ssagcn", "zara1", "S-Mean", 1);
         assert!(
@@ -1892,7 +1964,7 @@ mod tests {
                 passes,
                 ..Default::default()
             };
-            experiment(t, "graph-tern", "eth", "B", 0, &p).map(|e| {
+            experiment::<ModelSpec>(t, "graph-tern", "eth", "B", 0, &p).map(|e| {
                 let c = e.training();
                 (c.batch_size, c.grad_accumulation, p.tag())
             })
@@ -1909,7 +1981,8 @@ mod tests {
             passes: Some(2),
             ..Default::default()
         };
-        let e = experiment(target("eth-gru").unwrap(), "gru", "eth", "B", 0, &gru).unwrap_err();
+        let e = experiment::<ModelSpec>(target("eth-gru").unwrap(), "gru", "eth", "B", 0, &gru)
+            .unwrap_err();
         assert!(format!("{e:#}").contains("mean"), "{e:#}");
     }
 
@@ -1929,7 +2002,7 @@ mod tests {
         };
         assert_eq!(p.tag(), "w1024-e12");
         assert_eq!(profile_flags(&p), " --max-windows 1024,128,256 --epochs 12");
-        let e = experiment(t, "groupnet", "nba", "B", 0, &p).unwrap();
+        let e = experiment::<ModelSpec>(t, "groupnet", "nba", "B", 0, &p).unwrap();
         assert_eq!(e.data, {
             let mut d = (t.data)("nba");
             d.set_max_windows(Some(cap));
@@ -1937,7 +2010,7 @@ mod tests {
         });
         assert_eq!(e.training().epochs, 12);
         // The full profile is untouched: its runs stay valid.
-        let full = experiment(
+        let full = experiment::<ModelSpec>(
             t,
             "groupnet",
             "nba",
@@ -1994,13 +2067,14 @@ mod tests {
             runs_dir: tmp.path().join("runs"),
             device: device.clone(),
             device_name: device_name.clone(),
+            models_of: std::marker::PhantomData::<fn() -> ModelSpec>,
         };
         // A committed table of more runs than this reproduction has is never replaced.
         let committed = tmp.path().join("results/eth/quick/gru.md");
         std::fs::create_dir_all(committed.parent().unwrap()).unwrap();
         let text = "# gru\n- written (the processes that finished the 99 runs below: 1 s)\n";
         std::fs::write(&committed, text).unwrap();
-        run(args(false)).unwrap();
+        run::<ModelSpec>(args(false)).unwrap();
         assert_eq!(std::fs::read_to_string(&committed).unwrap(), text);
         let beside = tmp.path().join("runs/eth-gru/quick/gru.md");
         assert_eq!(
@@ -2009,7 +2083,7 @@ mod tests {
         );
         // Without it the table lands in results/ (the finished run is skipped, not retrained).
         std::fs::remove_file(&committed).unwrap();
-        run(args(false)).unwrap();
+        run::<ModelSpec>(args(false)).unwrap();
         // The tables come with one validation plot per logged metric.
         let pngs: Vec<String> = walk_files(&tmp.path().join("results"))
             .into_iter()
@@ -2047,13 +2121,13 @@ mod tests {
         s["test"] = serde_json::Value::Null;
         s["diverged"] = serde_json::json!({"epoch": 1, "step": 1, "term": "Gradient"});
         std::fs::write(&summary, s.to_string()).unwrap();
-        run(args(false)).unwrap();
+        run::<ModelSpec>(args(false)).unwrap();
         assert!(
             read_summary(&dir).unwrap().diverged.is_some(),
             "skipped, not retrained"
         );
         assert!(!dir.join("summary-diverged.json").exists());
-        run(args(true)).unwrap();
+        run::<ModelSpec>(args(true)).unwrap();
         let again = read_summary(&dir).unwrap();
         assert!(again.diverged.is_none() && again.fit.is_some());
         assert!(dir.join("summary-diverged.json").exists());
@@ -2062,7 +2136,7 @@ mod tests {
 
 /// AutoBot's marginal metrics beside the scene-level ones of the main table: per agent present
 /// at the last observed step, best of the 6 modes (`eval --protocol marginal`), test part.
-fn trajnet_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
+fn trajnet_tables<R: Registry>(a: &Args<R>, model: &str, md: &mut String) -> Result<()> {
     writeln!(md)?;
     writeln!(
         md,
@@ -2105,7 +2179,7 @@ const STUDY_TEST_NOISE: f64 = 0.1;
 
 /// The study's tables for one model: per split, every variant against B on the same seeds
 /// (clean and noisy test, best epochs), under the run's own selection rule and the other.
-fn study_tables(a: &Args, model: &str, md: &mut String) -> Result<()> {
+fn study_tables<R: Registry>(a: &Args<R>, model: &str, md: &mut String) -> Result<()> {
     let t = a.target;
     writeln!(md)?;
     writeln!(
@@ -2235,8 +2309,8 @@ struct StudyValues {
 /// How well the noise head predicts `Φ`: the training `L_ss` of `epoch` over `ω²`, what a head
 /// that always outputs zero scores (`MSE(0, 0) + MSE(0, Φ)`, `Φ ~ N(0, ω²)`). Below 1 the head
 /// has learnt something about the noise; at or above 1 it has not. `None` without a head.
-fn head_skill(run: &Path, epoch: usize) -> Option<f64> {
-    let exp = crate::experiment::load(&run.join("config.ron")).ok()?;
+fn head_skill<R: Registry>(run: &Path, epoch: usize) -> Option<f64> {
+    let exp = crate::experiment::load::<R>(&run.join("config.ron")).ok()?;
     let s = exp.sswnp.filter(|s| s.noise_prediction)?;
     let omega = s.omega.filter(|w| *w > 0.0)?;
     let ss = sswnp::train::read_curves(run)
@@ -2246,7 +2320,11 @@ fn head_skill(run: &Path, epoch: usize) -> Option<f64> {
     Some(at.value / (omega * omega))
 }
 
-fn study_values(a: &Args, runs: &[Finished], sel: Selection) -> Result<StudyValues> {
+fn study_values<R: Registry>(
+    a: &Args<R>,
+    runs: &[Finished],
+    sel: Selection,
+) -> Result<StudyValues> {
     let mut v = StudyValues::default();
     for f in runs {
         let (Some(fit), Some(test), Some(best)) = (
@@ -2265,7 +2343,7 @@ fn study_values(a: &Args, runs: &[Finished], sel: Selection) -> Result<StudyValu
                 .find(|b| b.selection == sel)
                 .map(|b| b.value),
         );
-        if let Some(r) = head_skill(&f.dir, best) {
+        if let Some(r) = head_skill::<R>(&f.dir, best) {
             v.head.push(r);
         }
         let file = format!("test-noise{STUDY_TEST_NOISE}-{}-eval.json", sel.label());
@@ -2290,8 +2368,8 @@ fn study_paired(b: &[(u64, f64, f64)], v: &[(u64, f64, f64)]) -> (Vec<f64>, Vec<
 
 /// The test evaluation of the model a run keeps under `sel`, at `test_noise`, kept in `file`
 /// in the run directory (evaluated again when older than those weights).
-fn cached_eval_selected(
-    a: &Args,
+fn cached_eval_selected<R: Registry>(
+    a: &Args<R>,
     run: &Path,
     seed: u64,
     sel: Selection,

@@ -484,7 +484,7 @@ fn render(
 /// The prediction file of run `dir` on `part` at test noise `test_noise`: `dir/viz/` keeps it,
 /// evaluated again (the model's decoder, K i.i.d. samples, seed 0) when absent or older than the
 /// run's `best.bpk`.
-pub fn run_predictions(
+pub fn run_predictions<R: crate::registry::Registry>(
     dir: &Path,
     part: &str,
     test_noise: f64,
@@ -508,7 +508,7 @@ pub fn run_predictions(
     if !fresh {
         std::fs::create_dir_all(dir.join("viz"))
             .with_context(|| format!("creating {}", dir.join("viz").display()))?;
-        crate::run::eval(
+        crate::run::eval::<R>(
             &crate::run::EvalArgs {
                 source: crate::run::EvalSource::Run(dir.to_path_buf()),
                 part: part.to_string(),
@@ -524,7 +524,7 @@ pub fn run_predictions(
 }
 
 /// `viz` with run directories resolved to their prediction files (see [`run_predictions`]).
-pub fn run_with_runs(
+pub fn run_with_runs<R: crate::registry::Registry>(
     a: &VizArgs,
     data_dir: &Path,
     device: &burn::prelude::Device,
@@ -536,7 +536,7 @@ pub fn run_with_runs(
     }
     if let Some(dir) = a.run_dir.take() {
         a.out.get_or_insert_with(|| dir.join("viz"));
-        a.predictions = Some(run_predictions(
+        a.predictions = Some(run_predictions::<R>(
             &dir,
             &a.part,
             a.test_noise,
@@ -546,7 +546,7 @@ pub fn run_with_runs(
     }
     if let Some(b) = a.compare.take() {
         a.compare = Some(if b.is_dir() {
-            run_predictions(&b, &a.part, a.test_noise, data_dir, device)?
+            run_predictions::<R>(&b, &a.part, a.test_noise, data_dir, device)?
         } else {
             b
         });
@@ -813,6 +813,7 @@ mod tests {
 #[cfg(test)]
 mod run_dir_tests {
     use super::*;
+    use crate::testing::ModelSpec;
 
     #[test]
     fn a_run_directory_is_evaluated_once_and_drawn_clean_and_noisy() {
@@ -835,7 +836,7 @@ mod run_dir_tests {
             out: None,
             size: vec![300, 300],
         };
-        let files = run_with_runs(&a, &tmp, &device).unwrap();
+        let files = run_with_runs::<ModelSpec>(&a, &tmp, &device).unwrap();
         assert_eq!(files.len(), 4, "{files:?}");
         assert!(files[0].ends_with("viz/compare-window-0000-noise0.3.png"));
         let kept = run.join("viz/predictions-test-noise0.3.jsonl");
@@ -850,7 +851,7 @@ mod run_dir_tests {
         );
         // The kept predictions are reused while newer than best.bpk.
         let before = std::fs::metadata(&kept).unwrap().modified().unwrap();
-        run_with_runs(&a, &tmp, &device).unwrap();
+        run_with_runs::<ModelSpec>(&a, &tmp, &device).unwrap();
         assert_eq!(
             std::fs::metadata(&kept).unwrap().modified().unwrap(),
             before
@@ -861,7 +862,7 @@ mod run_dir_tests {
             test_noise: 0.0,
             ..a.clone()
         };
-        run_with_runs(&clean, &tmp, &device).unwrap();
+        run_with_runs::<ModelSpec>(&clean, &tmp, &device).unwrap();
         let p = read_predictions(&run.join("viz/predictions-test.jsonl")).unwrap();
         assert!(p.windows.values().flatten().all(|r| r.noisy_past.is_none()));
         // Bad sizes are refused before anything is evaluated.
@@ -870,7 +871,9 @@ mod run_dir_tests {
             part: "valid".into(),
             ..a
         };
-        let e = run_with_runs(&bad, &tmp, &device).unwrap_err().to_string();
+        let e = run_with_runs::<ModelSpec>(&bad, &tmp, &device)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("--size"), "{e}");
         assert!(!run.join("viz/predictions-valid-noise0.3.jsonl").exists());
     }

@@ -17,7 +17,7 @@ use sswnp::{Scene, Sswnp};
 
 use crate::datasource::{self, Splits};
 use crate::experiment::Experiment;
-use crate::registry::{DataShape, EvalRequest, Model, ModelSpec, ModelVisitor};
+use crate::registry::{DataShape, EvalRequest, Model, ModelVisitor, Registry};
 use crate::report::EvalJson;
 
 /// What `train` leaves in `summary.json`; `reproduce` builds its tables from these.
@@ -84,8 +84,8 @@ impl TrainSummary {
 }
 
 /// Options of one `train`.
-pub struct TrainArgs<'a> {
-    pub exp: &'a Experiment,
+pub struct TrainArgs<'a, R> {
+    pub exp: &'a Experiment<R>,
     pub data_dir: &'a Path,
     pub run_dir: &'a Path,
     pub resume: bool,
@@ -108,14 +108,18 @@ pub fn read_summary(run_dir: &Path) -> Option<TrainSummary> {
 /// another config: on `--resume` always, otherwise when the directory holds results (a summary
 /// or a checkpoint) that training would overwrite, e.g. after a default changed. The error
 /// names the lines that differ.
-fn refuse_other_config(run_dir: &Path, exp: &Experiment, resume: bool) -> Result<()> {
+fn refuse_other_config<R: Registry>(
+    run_dir: &Path,
+    exp: &Experiment<R>,
+    resume: bool,
+) -> Result<()> {
     let ron_path = run_dir.join("config.ron");
     let has_results =
         run_dir.join("summary.json").exists() || sswnp::train::last_checkpoint(run_dir).is_some();
     if !ron_path.exists() || !(resume || has_results) {
         return Ok(());
     }
-    let old = match crate::experiment::load(&ron_path) {
+    let old = match crate::experiment::load::<R>(&ron_path) {
         Ok(old) if old == *exp => return Ok(()),
         Ok(old) => crate::experiment::to_ron(&old),
         Err(e) if resume => return Err(e),
@@ -152,7 +156,7 @@ fn refuse_other_config(run_dir: &Path, exp: &Experiment, resume: bool) -> Result
 /// `train`: writes the resolved config, trains, evaluates on the test part with the model's
 /// own protocol and writes `summary.json`. A run that diverges (non-finite loss with the
 /// default policy) writes a summary saying where and returns the error.
-pub fn train(a: TrainArgs<'_>) -> Result<TrainSummary> {
+pub fn train<R: Registry>(a: TrainArgs<'_, R>) -> Result<TrainSummary> {
     let exp = a.exp.clone().resolved()?;
     std::fs::create_dir_all(a.run_dir)
         .with_context(|| format!("creating {}", a.run_dir.display()))?;
@@ -308,13 +312,13 @@ fn write_atomic(path: &Path, text: &str) -> Result<()> {
     Ok(())
 }
 
-struct TrainVisit<'a> {
-    exp: &'a Experiment,
+struct TrainVisit<'a, R> {
+    exp: &'a Experiment<R>,
     data: Splits,
-    a: &'a TrainArgs<'a>,
+    a: &'a TrainArgs<'a, R>,
 }
 
-impl ModelVisitor for TrainVisit<'_> {
+impl<R: Registry> ModelVisitor for TrainVisit<'_, R> {
     type Output = Result<TrainSummary>;
     fn visit<M: Model>(self, spec: &M::Spec) -> Result<TrainSummary> {
         let TrainVisit { exp, data, a } = self;
@@ -391,7 +395,7 @@ impl ModelVisitor for TrainVisit<'_> {
         } else {
             timed.iter().map(|t| t.seconds).sum::<f64>() / timed.len() as f64
         };
-        let req = eval_request::<M>(exp, training.seed);
+        let req = eval_request::<M, _>(exp, training.seed);
         let test = M::evaluate(&best, &data.test, &req, a.device)?.named(
             M::NAME,
             exp.data.dataset(),
@@ -462,7 +466,7 @@ pub fn parse_selection(s: &str) -> Result<Selection, String> {
 
 /// The evaluation `train` and `reproduce` run at the end: the model's protocol, the
 /// experiment's `eval` section.
-fn eval_request<M: Model>(exp: &Experiment, seed: u64) -> EvalRequest {
+fn eval_request<M: Model, R>(exp: &Experiment<R>, seed: u64) -> EvalRequest {
     let e = &exp.eval;
     EvalRequest {
         k: e.k.unwrap_or(M::K),
@@ -529,12 +533,12 @@ fn run_weights(dir: &Path, epoch: Option<usize>) -> Result<PathBuf> {
 }
 
 /// `eval`: one result per test-noise level.
-pub fn eval(a: &EvalArgs, device: &Device) -> Result<Vec<EvalJson>> {
+pub fn eval<R: Registry>(a: &EvalArgs, device: &Device) -> Result<Vec<EvalJson>> {
     let (model_spec, exp_data, weights, official, sswnp) = match &a.source {
         EvalSource::Run(dir)
         | EvalSource::RunEpoch { dir, .. }
         | EvalSource::RunSelected { dir, .. } => {
-            let exp = crate::experiment::load(&dir.join("config.ron"))?;
+            let exp = crate::experiment::load::<R>(&dir.join("config.ron"))?;
             let weights = match &a.source {
                 EvalSource::RunEpoch { epoch, .. } => run_weights(dir, Some(*epoch))?,
                 EvalSource::RunSelected { selection, .. } => {
@@ -558,12 +562,7 @@ pub fn eval(a: &EvalArgs, device: &Device) -> Result<Vec<EvalJson>> {
             checkpoint,
             split,
         } => {
-            let spec = ModelSpec::by_name(model).with_context(|| {
-                format!(
-                    "unknown model `{model}`; expected one of {}",
-                    ModelSpec::names().join(", ")
-                )
-            })?;
+            let spec = R::named(model)?;
             // The official weights of the registered ETH-UCY baselines; a model trained on
             // another benchmark would name its data here.
             let data = crate::datasource::DataSpec::EthUcy(crate::datasource::EthUcySpec {
@@ -801,6 +800,7 @@ pub fn robustness_plot(
 #[cfg(test)]
 pub(crate) mod test_runs {
     use super::*;
+    use crate::testing::ModelSpec;
 
     /// A one-epoch run of the synthetic GRU config (32 training scenes), in `dir`.
     pub(crate) fn tiny_run(dir: &Path, device: &Device) {
@@ -822,11 +822,11 @@ pub(crate) mod test_runs {
     ) -> TrainSummary {
         let text = std::fs::read_to_string(
             Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join("../configs")
+                .join("../../configs")
                 .join(config),
         )
         .unwrap();
-        let mut exp = crate::experiment::parse(&text, config).unwrap();
+        let mut exp = crate::experiment::parse::<ModelSpec>(&text, config).unwrap();
         if let crate::datasource::DataSpec::Synthetic(s) = &mut exp.data {
             s.train = 32;
             s.valid = 8;
@@ -850,7 +850,7 @@ pub(crate) mod test_runs {
     /// `train` of `exp` in a run directory that already holds a run (its own data folder).
     fn train_again(
         run: &Path,
-        exp: &Experiment,
+        exp: &Experiment<ModelSpec>,
         resume: bool,
         device: &Device,
     ) -> Result<TrainSummary> {
@@ -889,7 +889,7 @@ pub(crate) mod test_runs {
             data_dir: run.clone(),
         };
         let at = |epoch| {
-            eval(
+            eval::<ModelSpec>(
                 &args(EvalSource::RunEpoch {
                     dir: run.clone(),
                     epoch,
@@ -897,7 +897,7 @@ pub(crate) mod test_runs {
                 &device,
             )
         };
-        let best = eval(&args(EvalSource::Run(run.clone())), &device).unwrap();
+        let best = eval::<ModelSpec>(&args(EvalSource::Run(run.clone())), &device).unwrap();
         let best_epoch = summary.fit.unwrap().best_epoch;
         let (e1, e2) = (at(1).unwrap(), at(2).unwrap());
         assert_ne!(e1[0].min_ade, e2[0].min_ade, "two epochs, two models");
@@ -988,12 +988,12 @@ pub(crate) mod test_runs {
             data_dir: run.clone(),
         };
         for sel in [Selection::ValidLoss, Selection::ValidMinAde] {
-            assert!(eval(&args(sel), &device).is_ok());
+            assert!(eval::<ModelSpec>(&args(sel), &device).is_ok());
         }
         std::fs::remove_file(run.join(Selection::ValidLoss.file_name())).unwrap();
         let e = format!(
             "{:#}",
-            eval(&args(Selection::ValidLoss), &device).unwrap_err()
+            eval::<ModelSpec>(&args(Selection::ValidLoss), &device).unwrap_err()
         );
         assert!(e.contains("best-valid-loss.bpk: no such file"), "{e}");
         // Without the metric there is no minADE rule to select by.
@@ -1040,7 +1040,7 @@ pub(crate) mod test_runs {
         let run = tmp.path().join("run");
         tiny_run(&run, &device);
         let summary = std::fs::read_to_string(run.join("summary.json")).unwrap();
-        let exp = crate::experiment::load(&run.join("config.ron")).unwrap();
+        let exp = crate::experiment::load::<ModelSpec>(&run.join("config.ron")).unwrap();
         // The lock of a training in progress (another process's, as far as `train` can tell:
         // the lock is per open file).
         let held = lock_run_dir(&run).unwrap();
@@ -1066,7 +1066,7 @@ pub(crate) mod test_runs {
         let run = tmp.path().join("run");
         tiny_run(&run, &device);
         let summary = std::fs::read_to_string(run.join("summary.json")).unwrap();
-        let mut other = crate::experiment::load(&run.join("config.ron")).unwrap();
+        let mut other = crate::experiment::load::<ModelSpec>(&run.join("config.ron")).unwrap();
         other.training.as_mut().unwrap().batch_size += 1;
         let e = train_again(&run, &other, false, &device).unwrap_err();
         let msg = format!("{e:#}");
@@ -1101,7 +1101,7 @@ pub(crate) mod test_runs {
         let run = tmp.path().join("run");
         tiny_run(&run, &device);
         let eval_with = |protocol: Option<&str>| {
-            eval(
+            eval::<ModelSpec>(
                 &EvalArgs {
                     source: EvalSource::Run(run.clone()),
                     part: "test".into(),

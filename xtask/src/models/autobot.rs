@@ -9,8 +9,8 @@ use sswnp::train::TrainingConfig;
 use sswnp::{Scene, Sswnp};
 use sswnp_baselines::autobot::{self, Autobot, AutobotConfig, NoisyAnchor};
 
-use super::{DataShape, EvalRequest, Model};
-use crate::report::EvalJson;
+use sswnp_lab::registry::{DataShape, EvalRequest, Model};
+use sswnp_lab::report::EvalJson;
 
 /// Settings of AutoBot-Joint in an experiment config (the rest is the README's TrajNet++
 /// command).

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use sswnp::train::TrainingConfig;
 use sswnp_baselines::gru::{GruPredictor, GruPredictorConfig};
 
-use super::{DataShape, Model};
+use sswnp_lab::registry::{DataShape, Model};
 
 /// Settings of the reference GRU predictor.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

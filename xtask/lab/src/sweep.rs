@@ -12,7 +12,7 @@ use anyhow::{Context, Result, bail};
 use burn::prelude::*;
 
 use crate::experiment::{Experiment, SswnpSection};
-use crate::registry::EvalRequest;
+use crate::registry::{EvalRequest, Registry};
 use crate::report::EvalJson;
 use crate::run::{EvalArgs, EvalSource, TrainArgs, read_summary};
 
@@ -46,7 +46,7 @@ fn point_dir(root: &Path, omega: Option<f64>, lambda: Option<f64>, seed: u64) ->
 }
 
 /// Runs the sweep.
-pub fn run(a: Args) -> Result<()> {
+pub fn run<R: Registry>(a: Args) -> Result<()> {
     if a.omegas.is_empty() || a.lambdas.is_empty() || a.seeds == 0 {
         bail!("sweep: give at least one --omega, one --lambda and --seeds >= 1");
     }
@@ -57,7 +57,7 @@ pub fn run(a: Args) -> Result<()> {
     {
         bail!("sweep: ω and λ must be finite and >= 0");
     }
-    let mut base = crate::experiment::load(&a.config)?;
+    let mut base = crate::experiment::load::<R>(&a.config)?;
     if let Some(s) = &a.split {
         base.data
             .set_split(s)
@@ -78,7 +78,7 @@ pub fn run(a: Args) -> Result<()> {
     let mut points = Vec::new();
     for seed in 0..a.seeds {
         for &(omega, lambda) in &grid {
-            let mut exp: Experiment = base.clone();
+            let mut exp: Experiment<R> = base.clone();
             exp.sswnp = omega.map(|w| SswnpSection {
                 omega: Some(w),
                 lambda,
@@ -96,7 +96,7 @@ pub fn run(a: Args) -> Result<()> {
                 Some(w) => format!("sweep ω={w} λ={} seed {seed}", lambda.unwrap_or_default()),
                 None => format!("sweep B seed {seed}"),
             };
-            let same = crate::experiment::load(&dir.join("config.ron"))
+            let same = crate::experiment::load::<R>(&dir.join("config.ron"))
                 .ok()
                 .is_some_and(|c| c == resolved);
             let summary = match read_summary(&dir).filter(|_| same) {
@@ -116,7 +116,7 @@ pub fn run(a: Args) -> Result<()> {
                 })?,
             };
             let test = summary.test.context("a finished run has test numbers")?;
-            let valid = crate::run::eval(
+            let valid = crate::run::eval::<R>(
                 &EvalArgs {
                     source: EvalSource::Run(dir.clone()),
                     part: "valid".into(),
@@ -248,7 +248,7 @@ fn render(rows: &[Row], best: Option<usize>) -> Result<(String, String)> {
     Ok((md, csv))
 }
 
-fn write(root: &Path, base: &Experiment, points: &[Point], a: &Args) -> Result<()> {
+fn write<R: Registry>(root: &Path, base: &Experiment<R>, points: &[Point], a: &Args) -> Result<()> {
     let (rows, best) = aggregate(points);
     let first = &points[0].valid;
     let mut md = String::new();

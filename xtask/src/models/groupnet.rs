@@ -10,8 +10,8 @@ use sswnp::train::TrainingConfig;
 use sswnp::{Scene, Sswnp};
 use sswnp_baselines::groupnet::{self, DecoderAnchor, GroupNet, GroupNetConfig};
 
-use super::{DataShape, EvalRequest, Model};
-use crate::report::{EvalJson, HorizonJson};
+use sswnp_lab::registry::{DataShape, EvalRequest, Model};
+use sswnp_lab::report::{EvalJson, HorizonJson};
 
 /// Settings of GroupNet in an experiment config (the rest is the original's).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -1,14 +1,9 @@
-//! The models the command line knows, behind one trait.
+//! The models a command line knows, behind one trait.
 //!
-//! Adding a model: implement [`Model`] in a file of this folder and add one line to
-//! `models!` below. `train --config`, `eval` (run directories and official weights),
-//! `reproduce` and `sweep` then know it; nothing else matches on model names.
-
-mod autobot;
-mod graph_tern;
-mod groupnet;
-mod gru;
-mod ssagcn;
+//! Adding a model: implement [`Model`] for a unit type (its predictor, its settings in a
+//! config, how it is built) and list it in the binary's [`models!`](crate::models) registry.
+//! `train --config`, `eval` (run directories and official weights), `sweep`, `reproduce`,
+//! `viz` and `status` then know it; nothing in the library matches on model names.
 
 use std::fmt::Debug;
 use std::path::Path;
@@ -171,69 +166,100 @@ pub fn generic_evaluate<P: Predictor>(
     Ok(EvalJson::from_report(&r, "iid", &opts))
 }
 
+/// The set of models a command line knows: the enum [`models!`](crate::models) generates, one
+/// variant per model holding its settings (`model: Ssagcn((...))` in a config).
+pub trait Registry:
+    Clone + Debug + PartialEq + Serialize + DeserializeOwned + Send + Sync + 'static
+{
+    /// Runs generic code for the model this spec names.
+    fn visit<V: ModelVisitor>(&self, v: V) -> V::Output;
+    /// The model's name (`graph-tern`).
+    fn name(&self) -> &'static str;
+    /// The default settings of the model called `name`.
+    fn by_name(name: &str) -> Option<Self>;
+    /// Names of all registered models.
+    fn names() -> Vec<&'static str>;
+    /// See [`Model::SUMS_OVER_SCENES`].
+    fn sums_over_scenes(&self) -> bool;
+    /// The model called `name`, or an error listing the registered ones.
+    fn named(name: &str) -> Result<Self> {
+        Self::by_name(name).ok_or_else(|| {
+            anyhow::anyhow!(
+                "unknown model `{name}`; expected one of {}",
+                Self::names().join(", ")
+            )
+        })
+    }
+}
+
+/// Declares a registry: an enum with one variant per [`Model`], implementing [`Registry`].
+///
+/// ```ignore
+/// sswnp_lab::models! {
+///     /// The models of my binary.
+///     pub enum Models {
+///         Mlp => my_crate::MlpModel,
+///     }
+/// }
+/// fn main() -> anyhow::Result<()> {
+///     sswnp_lab::cli::main::<Models>()
+/// }
+/// ```
+///
+/// A config then names the model by its variant: `model: Mlp((hidden: 64))`. The derives
+/// reach serde through this crate (`sswnp_lab::serde`): depend on it under that name.
+#[macro_export]
 macro_rules! models {
-    ($($variant:ident => $model:ty),* $(,)?) => {
-        /// A model and its settings, as written in an experiment config.
-        #[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
-        #[serde(deny_unknown_fields)]
-        pub enum ModelSpec {
+    ($(#[$meta:meta])* $vis:vis enum $name:ident { $($variant:ident => $model:ty),* $(,)? }) => {
+        $(#[$meta])*
+        #[derive(Clone, Debug, PartialEq, $crate::serde::Serialize, $crate::serde::Deserialize)]
+        #[serde(crate = "sswnp_lab::serde", deny_unknown_fields)]
+        $vis enum $name {
             $(
-                #[doc = concat!("`", stringify!($variant), "`: see `registry::", stringify!($model), "`.")]
-                $variant(<$model as Model>::Spec),
+                #[doc = concat!("`", stringify!($variant), "`: see `", stringify!($model), "`.")]
+                $variant(<$model as $crate::registry::Model>::Spec),
             )*
         }
 
-        impl ModelSpec {
-            /// Runs generic code for the model this spec names.
-            pub fn visit<V: ModelVisitor>(&self, v: V) -> V::Output {
+        impl $crate::registry::Registry for $name {
+            fn visit<V: $crate::registry::ModelVisitor>(&self, v: V) -> V::Output {
                 match self {
                     $(Self::$variant(s) => v.visit::<$model>(s),)*
                 }
             }
 
-            /// The model's name (`graph-tern`).
-            pub fn name(&self) -> &'static str {
+            fn name(&self) -> &'static str {
                 match self {
-                    $(Self::$variant(_) => <$model as Model>::NAME,)*
+                    $(Self::$variant(_) => <$model as $crate::registry::Model>::NAME,)*
                 }
             }
 
-            /// The default settings of the model called `name`.
-            pub fn by_name(name: &str) -> Option<Self> {
+            fn by_name(name: &str) -> Option<Self> {
                 $(
-                    if name == <$model as Model>::NAME {
+                    if name == <$model as $crate::registry::Model>::NAME {
                         return Some(Self::$variant(Default::default()));
                     }
                 )*
                 None
             }
 
-            /// See [`Model::SUMS_OVER_SCENES`].
-            pub fn sums_over_scenes(&self) -> bool {
+            fn sums_over_scenes(&self) -> bool {
                 match self {
-                    $(Self::$variant(_) => <$model as Model>::SUMS_OVER_SCENES,)*
+                    $(Self::$variant(_) => <$model as $crate::registry::Model>::SUMS_OVER_SCENES,)*
                 }
             }
 
-            /// Names of all registered models.
-            pub fn names() -> Vec<&'static str> {
-                vec![$(<$model as Model>::NAME),*]
+            fn names() -> Vec<&'static str> {
+                vec![$(<$model as $crate::registry::Model>::NAME),*]
             }
         }
     };
 }
 
-models! {
-    Gru => gru::Gru,
-    GraphTern => graph_tern::GraphTernModel,
-    Ssagcn => ssagcn::SsagcnModel,
-    GroupNet => groupnet::GroupNetModel,
-    Autobot => autobot::AutobotModel,
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testing::ModelSpec;
 
     #[test]
     fn names_round_trip_and_are_unique() {

@@ -13,16 +13,16 @@ use sswnp::train::TrainingConfig;
 use sswnp::{NoisyAnchor, SswnpConfig, ViewWeighting};
 
 pub use crate::datasource::DataSpec;
-pub use crate::registry::ModelSpec;
+use crate::registry::Registry;
 
-/// One experiment.
+/// One experiment, for a model of the registry `R`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Experiment {
+#[serde(deny_unknown_fields, bound = "R: Registry")]
+pub struct Experiment<R> {
     /// Run name; the default run directory is `runs/<name>`.
     pub name: String,
     /// The model and its settings.
-    pub model: ModelSpec,
+    pub model: R,
     /// The data.
     pub data: DataSpec,
     /// SSWNP settings (`None`: train the plain baseline).
@@ -48,7 +48,7 @@ pub struct EvalSection {
     pub repeats: Option<usize>,
 }
 
-impl Experiment {
+impl<R: Registry> Experiment<R> {
     /// The training settings that apply: the config's, else the model's original schedule.
     pub fn training(&self) -> TrainingConfig {
         self.training
@@ -155,11 +155,11 @@ impl SswnpSection {
 }
 
 /// Parses an experiment; errors name the file, the position and the field.
-pub fn parse(text: &str, origin: &str) -> Result<Experiment> {
+pub fn parse<R: Registry>(text: &str, origin: &str) -> Result<Experiment<R>> {
     // `Some(..)` may be left out around an optional section: `sswnp: (omega: 0.1)`.
     let opts =
         ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
-    let exp: Experiment = opts
+    let exp: Experiment<R> = opts
         .from_str(text)
         .map_err(|e| anyhow::anyhow!("{origin}:{e}"))?;
     if let Some(t) = &exp.training {
@@ -183,7 +183,7 @@ pub fn parse(text: &str, origin: &str) -> Result<Experiment> {
 }
 
 /// Reads and parses an experiment file.
-pub fn load(path: &Path) -> Result<Experiment> {
+pub fn load<R: Registry>(path: &Path) -> Result<Experiment<R>> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
     let text = utf8(&bytes, &path.display().to_string())?;
     parse(text, &path.display().to_string())
@@ -204,7 +204,7 @@ fn utf8<'a>(bytes: &'a [u8], origin: &str) -> Result<&'a str> {
 }
 
 /// Pretty RON of an experiment (what is written into the run directory).
-pub fn to_ron(exp: &Experiment) -> String {
+pub fn to_ron<R: Registry>(exp: &Experiment<R>) -> String {
     ron::ser::to_string_pretty(exp, ron::ser::PrettyConfig::default())
         .expect("experiment serialises")
 }
@@ -212,6 +212,15 @@ pub fn to_ron(exp: &Experiment) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testing::ModelSpec;
+
+    fn parse(text: &str, origin: &str) -> Result<Experiment<ModelSpec>> {
+        super::parse(text, origin)
+    }
+
+    fn load(path: &Path) -> Result<Experiment<ModelSpec>> {
+        super::load(path)
+    }
 
     const MIN: &str = r#"(name: "t", model: Gru(()), data: Synthetic(()))"#;
 
@@ -319,7 +328,7 @@ mod tests {
 
     #[test]
     fn every_config_in_the_repository_parses() {
-        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
         let mut n = 0;
         let mut stack = vec![root];
         while let Some(dir) = stack.pop() {

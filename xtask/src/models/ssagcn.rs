@@ -9,8 +9,8 @@ use sswnp::train::TrainingConfig;
 use sswnp::{Scene, Sswnp};
 use sswnp_baselines::ssagcn::{self, Ssagcn, SsagcnConfig, SsagcnTrainingConfig};
 
-use super::{DataShape, EvalRequest, Model};
-use crate::report::EvalJson;
+use sswnp_lab::registry::{DataShape, EvalRequest, Model};
+use sswnp_lab::report::EvalJson;
 
 /// Settings of SSAGCN in an experiment config (the rest is the original's).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

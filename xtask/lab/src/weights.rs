@@ -141,7 +141,7 @@ mod tests {
         let tmp = tempfile::tempdir().unwrap();
         let root = tmp.path();
         let config = std::fs::read_to_string(
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/synthetic-gru.ron"),
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/synthetic-gru.ron"),
         )
         .unwrap();
         for (run, finished) in [("a/B-seed0", true), ("a/S-seed0", false)] {

@@ -11,8 +11,8 @@ use sswnp_baselines::graph_tern::{
     self, DecoderAnchor, GraphTern, GraphTernConfig, GraphTernTrainingConfig,
 };
 
-use super::{DataShape, EvalRequest, Model};
-use crate::report::EvalJson;
+use sswnp_lab::registry::{DataShape, EvalRequest, Model};
+use sswnp_lab::report::EvalJson;
 
 /// Settings of Graph-TERN in an experiment config (the rest is the original's).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -1,0 +1,44 @@
+//! The sswnp experiment layer as a library: experiment configs, run directories (train,
+//! resume, eval, `summary.json`), `sweep`, `reproduce` with its paper tables, `plot`, `viz`,
+//! `status`, `weights`, and the command line over them ([`cli`]), for whatever models a binary
+//! registers with [`models!`].
+//!
+//! `cargo xtask` is this library with the repository's own models; a model written elsewhere
+//! gets the same commands from a binary of a few lines (`examples/outside-model/`):
+//!
+//! ```ignore
+//! sswnp_lab::models! {
+//!     pub enum Models { Mlp => MlpModel }
+//! }
+//! fn main() -> anyhow::Result<()> {
+//!     sswnp_lab::cli::main::<Models>()
+//! }
+//! ```
+
+// The registry macro's derives name serde through `sswnp_lab::serde`, in this crate as in its
+// users.
+extern crate self as sswnp_lab;
+
+pub use serde;
+
+pub mod cli;
+pub mod data;
+pub mod datasource;
+pub mod device;
+pub mod experiment;
+pub mod paper;
+pub mod plot;
+pub mod progress;
+pub mod registry;
+pub mod report;
+pub mod reproduce;
+pub mod run;
+pub mod status;
+pub mod sweep;
+pub mod viz;
+pub mod weights;
+
+/// This repository's models (`xtask/src/models/`), for the library's own tests.
+#[cfg(test)]
+#[path = "../../src/models/mod.rs"]
+pub(crate) mod testing;
