@@ -192,14 +192,12 @@ pub struct EvalCmd {
     /// iid protocol: extra horizons in steps, e.g. --horizons 3,5,8.
     #[arg(long, value_delimiter = ',')]
     horizons: Vec<usize>,
-    /// graph-tern's aaai protocol: rounds of K draws per pedestrian, the most spread-out kept
-    /// (default: the paper's 20; 1 keeps the first round, no selection).
-    #[arg(long)]
-    aaai_rounds: Option<usize>,
-    /// graph-tern's aaai protocol: lightest mixture components dropped per control point
-    /// before drawing (default: the paper's 4; 0 keeps all).
-    #[arg(long)]
-    aaai_prune: Option<usize>,
+    /// An option of the model's own protocol, KEY=VALUE, repeatable; a protocol refuses the
+    /// ones it does not take. graph-tern's aaai: `rounds=R` (rounds of K draws per pedestrian,
+    /// the most spread-out kept; the paper's 20, 1 = no selection) and `prune=Q` (lightest
+    /// mixture components dropped before drawing; the paper's 4, 0 keeps all).
+    #[arg(long = "protocol-option", value_name = "KEY=VALUE", value_parser = parse_option)]
+    protocol_options: Vec<(String, String)>,
     /// Noisy test environment: std of Gaussian noise (data units) added to the observed past,
     /// seeded; several levels give one row each, e.g. --test-noise 0,0.1,0.2,0.5.
     #[arg(long, value_delimiter = ',', default_value = "0")]
@@ -322,6 +320,13 @@ fn args_label(dir: Option<&std::path::Path>) -> String {
         .unwrap_or_else(|| "run".into())
 }
 
+fn parse_option(s: &str) -> std::result::Result<(String, String), String> {
+    match s.split_once('=') {
+        Some((k, v)) if !k.is_empty() => Ok((k.to_string(), v.to_string())),
+        _ => Err(format!("`{s}`: expected KEY=VALUE, e.g. prune=0")),
+    }
+}
+
 /// The log subscriber of the commands: warnings and errors on stderr, `RUST_LOG` to change.
 pub fn init_tracing() {
     tracing_subscriber::fmt()
@@ -434,8 +439,7 @@ pub fn run<R: Registry>(command: Command) -> Result<()> {
                     seed: e.seed,
                     horizons: e.horizons,
                     reduction: e.min_reduction,
-                    aaai_rounds: e.aaai_rounds,
-                    aaai_prune: e.aaai_prune,
+                    options: e.protocol_options,
                 },
                 test_noise: e.test_noise,
                 save_predictions: e.save_predictions,

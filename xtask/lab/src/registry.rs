@@ -41,10 +41,10 @@ pub struct EvalRequest {
     pub horizons: Vec<usize>,
     /// Min reduction (the generic i.i.d. protocol only; `None`: per agent).
     pub reduction: Option<sswnp::metrics::MinReduction>,
-    /// Graph-TERN's AAAI sampler: rounds drawn per pedestrian (`None`: the paper's 20).
-    pub aaai_rounds: Option<usize>,
-    /// Graph-TERN's AAAI sampler: lightest mixture components dropped (`None`: the paper's 4).
-    pub aaai_prune: Option<usize>,
+    /// Options of a model's own protocol (`--protocol-option KEY=VALUE`, e.g. Graph-TERN's
+    /// aaai sampler: `rounds`, `prune`), in the order given. A protocol reads the ones it
+    /// declares ([`EvalRequest::only_own_protocol`]) and refuses any other.
+    pub options: Vec<(String, String)>,
 }
 
 impl Default for EvalRequest {
@@ -56,30 +56,57 @@ impl Default for EvalRequest {
             seed: 0,
             horizons: vec![],
             reduction: None,
-            aaai_rounds: None,
-            aaai_prune: None,
+            options: vec![],
         }
     }
 }
 
 impl EvalRequest {
-    /// Errors when `--aaai-rounds` or `--aaai-prune` was given to anything but Graph-TERN's
-    /// AAAI sampler, the one protocol they change.
-    pub fn aaai_flags_only_for(&self, model: &str, protocol: &str) -> Result<()> {
-        if (self.aaai_rounds.is_some() || self.aaai_prune.is_some())
-            && !(model == "graph-tern" && protocol == "aaai")
+    /// Errors when a protocol option was given that `protocol` does not declare in `known`
+    /// (no option is silently ignored).
+    pub fn only_options(&self, model: &str, protocol: &str, known: &[&str]) -> Result<()> {
+        if let Some((k, _)) = self
+            .options
+            .iter()
+            .find(|(k, _)| !known.contains(&k.as_str()))
         {
+            if known.is_empty() {
+                bail!("--protocol-option {k}: {model}'s {protocol} protocol takes no options");
+            }
             bail!(
-                "--aaai-rounds and --aaai-prune apply to graph-tern's aaai protocol only, not to {model}'s {protocol}"
+                "--protocol-option {k}: {model}'s {protocol} protocol takes {}",
+                known.join(", ")
             );
         }
         Ok(())
     }
 
+    /// The value of protocol option `key` (the last one given), parsed; an error names the
+    /// option and the value.
+    pub fn option<T: std::str::FromStr>(&self, key: &str) -> Result<Option<T>>
+    where
+        T::Err: std::fmt::Display,
+    {
+        match self.options.iter().rev().find(|(k, _)| k == key) {
+            None => Ok(None),
+            Some((_, v)) => v
+                .parse()
+                .map(Some)
+                .map_err(|e| anyhow::anyhow!("--protocol-option {key}={v}: {e}")),
+        }
+    }
+
     /// Errors when a flag of the generic protocol was given to a model's own protocol, which
-    /// fixes these itself (no flag is silently ignored).
-    pub fn only_own_protocol(&self, model: &str, protocol: &str, repeats: bool) -> Result<()> {
-        self.aaai_flags_only_for(model, protocol)?;
+    /// fixes these itself, or an option the protocol does not declare in `options` (no flag
+    /// is silently ignored).
+    pub fn only_own_protocol(
+        &self,
+        model: &str,
+        protocol: &str,
+        repeats: bool,
+        options: &[&str],
+    ) -> Result<()> {
+        self.only_options(model, protocol, options)?;
         if self.reduction.is_some() || !self.horizons.is_empty() {
             bail!(
                 "--min-reduction and --horizons apply to the generic iid protocol; {model}'s {protocol} protocol fixes its own reduction and horizon"
@@ -104,10 +131,6 @@ pub trait Model: 'static {
     const K: usize = 20;
     /// Whole-test repeats of its own evaluation (models whose protocol averages repeats).
     const REPEATS: usize = 1;
-    /// Whether the model's loss is a sum over scenes (`LossReduction::SumOverScenes`): then a
-    /// step's scenes may be split into batches whose gradients are summed without changing the
-    /// step (`reproduce --passes`).
-    const SUMS_OVER_SCENES: bool = false;
     /// Builds the predictor for data of `shape`.
     fn build(spec: &Self::Spec, shape: DataShape, device: &Device) -> Result<Self::P>;
     /// The original's training schedule (optimiser, rate, schedule, batch, epochs).
@@ -140,6 +163,22 @@ pub trait ModelVisitor {
     fn visit<M: Model>(self, spec: &M::Spec) -> Self::Output;
 }
 
+/// Reads `Predictor::loss_reduction` off a predictor built on the CPU for ETH-UCY's window
+/// (the reduction is a property of the model, not of its data).
+struct SumsOverScenes;
+
+impl ModelVisitor for SumsOverScenes {
+    type Output = Result<bool>;
+    fn visit<M: Model>(self, spec: &M::Spec) -> Result<bool> {
+        let shape = DataShape {
+            t_obs: 8,
+            t_pred: 12,
+        };
+        let p = M::build(spec, shape, &Device::flex())?;
+        Ok(p.loss_reduction() == sswnp::LossReduction::SumOverScenes)
+    }
+}
+
 /// The i.i.d. protocol of the core: `k` samples from `Predictor::decode`, best-of-k.
 pub fn generic_evaluate<P: Predictor>(
     model: &Sswnp<P>,
@@ -150,7 +189,7 @@ pub fn generic_evaluate<P: Predictor>(
     if let Some(p) = req.protocol.as_deref().filter(|p| *p != "iid") {
         bail!("unknown protocol `{p}` for this model; expected iid");
     }
-    req.aaai_flags_only_for("this model", "iid")?;
+    req.only_options("this model", "iid", &[])?;
     if req.repeats.is_some_and(|r| r != 1) {
         bail!("--repeats: the iid protocol does not average repeats");
     }
@@ -179,8 +218,12 @@ pub trait Registry:
     fn by_name(name: &str) -> Option<Self>;
     /// Names of all registered models.
     fn names() -> Vec<&'static str>;
-    /// See [`Model::SUMS_OVER_SCENES`].
-    fn sums_over_scenes(&self) -> bool;
+    /// Whether the model's loss is a sum over scenes (`LossReduction::SumOverScenes`, what its
+    /// predictor's `loss_reduction` says): then a step's scenes may be split into batches whose
+    /// gradients are summed without changing the step (`reproduce --passes`).
+    fn sums_over_scenes(&self) -> Result<bool> {
+        self.visit(SumsOverScenes)
+    }
     /// The model called `name`, or an error listing the registered ones.
     fn named(name: &str) -> Result<Self> {
         Self::by_name(name).ok_or_else(|| {
@@ -243,12 +286,6 @@ macro_rules! models {
                 None
             }
 
-            fn sums_over_scenes(&self) -> bool {
-                match self {
-                    $(Self::$variant(_) => <$model as $crate::registry::Model>::SUMS_OVER_SCENES,)*
-                }
-            }
-
             fn names() -> Vec<&'static str> {
                 vec![$(<$model as $crate::registry::Model>::NAME),*]
             }
@@ -274,53 +311,59 @@ mod tests {
         assert!(ModelSpec::by_name("nope").is_none());
     }
 
-    /// `SUMS_OVER_SCENES` says what the built predictor's `loss_reduction` says.
+    /// The registry reads the summed losses off the predictors: Graph-TERN's (a sum of
+    /// per-window losses, as its original's single-window steps) and no other.
     #[test]
     fn sums_over_scenes_is_the_predictors_loss_reduction() {
-        struct Check;
-        impl ModelVisitor for Check {
-            type Output = Option<(bool, bool)>;
-            fn visit<M: Model>(self, spec: &M::Spec) -> Self::Output {
-                let shape = DataShape {
-                    t_obs: 8,
-                    t_pred: 12,
-                };
-                let p = M::build(spec, shape, &Device::flex()).ok()?;
-                let sums = p.loss_reduction() == sswnp::LossReduction::SumOverScenes;
-                Some((M::SUMS_OVER_SCENES, sums))
-            }
+        let sums: Vec<(&str, bool)> = ModelSpec::names()
+            .into_iter()
+            .map(|n| {
+                (
+                    n,
+                    ModelSpec::by_name(n).unwrap().sums_over_scenes().unwrap(),
+                )
+            })
+            .collect();
+        for (n, s) in &sums {
+            assert_eq!(*s, *n == "graph-tern", "{sums:?}");
         }
-        let mut built = Vec::new();
-        for n in ModelSpec::names() {
-            if let Some((declared, actual)) = ModelSpec::by_name(n).unwrap().visit(Check) {
-                assert_eq!(declared, actual, "{n}");
-                built.push((n, actual));
-            }
-        }
-        assert!(built.contains(&("graph-tern", true)), "{built:?}");
-        assert!(built.contains(&("gru", false)), "{built:?}");
     }
 
     #[test]
-    fn aaai_sampler_flags_are_refused_outside_graph_terns_aaai_protocol() {
+    fn protocol_options_reach_only_the_protocols_that_declare_them() {
         let plain = EvalRequest::default();
-        assert!(plain.aaai_flags_only_for("ssagcn", "standard").is_ok());
-        let rounds = EvalRequest {
-            aaai_rounds: Some(1),
+        assert!(
+            plain
+                .only_own_protocol("ssagcn", "standard", false, &[])
+                .is_ok()
+        );
+        let req = EvalRequest {
+            options: vec![("prune".into(), "0".into()), ("rounds".into(), "x".into())],
             ..Default::default()
         };
-        let prune = EvalRequest {
-            aaai_prune: Some(0),
-            ..Default::default()
-        };
-        for req in [&rounds, &prune] {
-            assert!(req.aaai_flags_only_for("graph-tern", "aaai").is_ok());
-            let msg = req
-                .only_own_protocol("graph-tern", "iid", true)
-                .unwrap_err();
-            assert!(msg.to_string().contains("--aaai-rounds"), "{msg}");
-            assert!(req.only_own_protocol("autobot", "scene", false).is_err());
-            assert!(req.aaai_flags_only_for("this model", "iid").is_err());
-        }
+        assert!(
+            req.only_own_protocol("graph-tern", "aaai", true, &["rounds", "prune"])
+                .is_ok()
+        );
+        assert_eq!(req.option::<usize>("prune").unwrap(), Some(0));
+        assert_eq!(req.option::<usize>("missing").unwrap(), None);
+        let bad = req.option::<usize>("rounds").unwrap_err().to_string();
+        assert!(bad.contains("--protocol-option rounds=x"), "{bad}");
+        let msg = req
+            .only_own_protocol("graph-tern", "iid", true, &[])
+            .unwrap_err();
+        assert!(msg.to_string().contains("--protocol-option prune"), "{msg}");
+        assert!(msg.to_string().contains("takes no options"), "{msg}");
+        let msg = req.only_options("m", "p", &["rounds"]).unwrap_err();
+        assert!(msg.to_string().contains("takes rounds"), "{msg}");
+        // The core's i.i.d. protocol declares none.
+        let d = Device::flex();
+        let gru = sswnp_baselines::gru::GruPredictorConfig::new().init(&d);
+        let model = sswnp::SswnpConfig::baseline().init(gru, 8, &d).unwrap();
+        let msg = generic_evaluate(&model, &[], &req, &d).unwrap_err();
+        assert!(
+            msg.to_string().contains("iid protocol takes no options"),
+            "{msg}"
+        );
     }
 }

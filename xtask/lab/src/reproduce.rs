@@ -533,7 +533,7 @@ pub fn experiment<R: Registry>(
         exp.eval.repeats = p.repeats;
     }
     if let Some(n) = p.passes {
-        if !exp.model.sums_over_scenes() {
+        if !exp.model.sums_over_scenes()? {
             bail!(
                 "--passes: {model}'s loss is a mean over the batch, so summing the gradients of \
                  smaller batches would change the step; only models whose loss sums over scenes \

@@ -66,7 +66,7 @@ impl Model for AutobotModel {
         if !matches!(protocol, "scene" | "marginal") {
             bail!("unknown AutoBot protocol `{protocol}`; expected scene or marginal");
         }
-        req.only_own_protocol(Self::NAME, protocol, false)?;
+        req.only_own_protocol(Self::NAME, protocol, false, &[])?;
         let modes = model.predictor.settings().modes;
         if req.k != modes {
             bail!(

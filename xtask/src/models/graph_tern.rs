@@ -53,7 +53,6 @@ impl Model for GraphTernModel {
     type P = GraphTern;
     type Spec = GraphTernSpec;
     const NAME: &'static str = "graph-tern";
-    const SUMS_OVER_SCENES: bool = true;
     /// `test.py` averages 10 whole-test repeats.
     const REPEATS: usize = 10;
 
@@ -76,23 +75,29 @@ impl Model for GraphTernModel {
         device: &Device,
     ) -> Result<EvalJson> {
         let protocol: graph_tern::Protocol = req.protocol.as_deref().unwrap_or("aaai").parse()?;
-        req.only_own_protocol(Self::NAME, &protocol.to_string(), true)?;
+        // The aaai sampler's two knobs, to take it apart: rounds of K draws per pedestrian
+        // (the most spread-out kept) and the lightest mixture components dropped.
+        let options: &[&str] = match protocol {
+            graph_tern::Protocol::Aaai => &["rounds", "prune"],
+            _ => &[],
+        };
+        req.only_own_protocol(Self::NAME, &protocol.to_string(), true, options)?;
         let repeats = req.repeats.unwrap_or(Self::REPEATS);
         let mut cfg = graph_tern::EvalConfig::new(protocol)
             .with_k(req.k)
             .with_repeats(repeats)
             .with_seed(req.seed);
-        cfg.rounds = req.aaai_rounds.unwrap_or(cfg.rounds);
-        cfg.prune = req.aaai_prune.unwrap_or(cfg.prune);
+        let (rounds, prune) = (req.option("rounds")?, req.option("prune")?);
+        cfg.rounds = rounds.unwrap_or(cfg.rounds);
+        cfg.prune = prune.unwrap_or(cfg.prune);
         // A sampler other than the paper's is named in the table, so its numbers are not
         // mistaken for the protocol's.
-        let variant = if protocol == graph_tern::Protocol::Aaai
-            && (req.aaai_rounds.is_some() || req.aaai_prune.is_some())
-        {
-            format!(" (rounds {}, prune {})", cfg.rounds, cfg.prune)
-        } else {
-            String::new()
-        };
+        let variant =
+            if protocol == graph_tern::Protocol::Aaai && (rounds.is_some() || prune.is_some()) {
+                format!(" (rounds {}, prune {})", cfg.rounds, cfg.prune)
+            } else {
+                String::new()
+            };
         let r = graph_tern::evaluate(&model.predictor, scenes, &cfg, device)?;
         Ok(EvalJson {
             model: String::new(),

@@ -63,7 +63,7 @@ impl Model for GroupNetModel {
             "test-nba" | "test_nba" => {}
             other => bail!("unknown GroupNet protocol `{other}`; expected test-nba"),
         }
-        req.only_own_protocol(Self::NAME, "test-nba", false)?;
+        req.only_own_protocol(Self::NAME, "test-nba", false, &[])?;
         let r = groupnet::evaluate(&model.predictor, scenes, req.k, req.seed, device)?;
         let horizons = groupnet::eval::HORIZON_STEPS
             .iter()

@@ -71,7 +71,7 @@ impl Model for SsagcnModel {
             "literal" | "test-py" => ssagcn::EvalProtocol::TestPyLiteral,
             other => bail!("unknown SSAGCN protocol `{other}`; expected standard or literal"),
         };
-        req.only_own_protocol(Self::NAME, protocol.label(), false)?;
+        req.only_own_protocol(Self::NAME, protocol.label(), false, &[])?;
         device.seed(req.seed);
         let r = ssagcn::evaluate(&model.predictor, scenes, protocol, req.k, 64, None, device)?;
         Ok(EvalJson {
