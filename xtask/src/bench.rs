@@ -10,6 +10,7 @@ use burn::train::TrainStep;
 use sswnp::{SceneBatcher, SswnpConfig};
 use sswnp_baselines::gru::GruPredictorConfig;
 use sswnp_datasets::synthetic::{SyntheticConfig, generate};
+use sswnp_lab::datasource::evenly_spaced;
 
 /// Criterion benches run by `cargo xtask bench`: (package, bench target).
 const BENCHES: &[(&str, &str)] = &[("sswnp-baselines", "train_step")];
@@ -153,14 +154,6 @@ pub fn memory_probe(backend: &str, variant: &str) -> Result<()> {
         t.as_secs_f64() * 1e3 / 25.0
     );
     Ok(())
-}
-
-/// Evenly spaced picks: `n` indices `⌊i·len/n⌋` over `0..len` (all of them when `n >= len`).
-pub fn evenly_spaced(len: usize, n: usize) -> Vec<usize> {
-    if n >= len {
-        return (0..len).collect();
-    }
-    (0..n).map(|i| i * len / n).collect()
 }
 
 /// The items at [`evenly_spaced`] indices: `n` of `all` drawn evenly (all when `n >= len`).

@@ -309,8 +309,7 @@ impl Splits {
 pub fn thin(v: Vec<Scene>, max: Option<usize>) -> Vec<Scene> {
     match max {
         Some(m) if v.len() > m => {
-            let step = v.len() as f64 / m as f64;
-            let keep: Vec<usize> = (0..m).map(|i| (i as f64 * step) as usize).collect();
+            let keep = evenly_spaced(v.len(), m);
             v.into_iter()
                 .enumerate()
                 .filter(|(i, _)| keep.binary_search(i).is_ok())
@@ -319,6 +318,16 @@ pub fn thin(v: Vec<Scene>, max: Option<usize>) -> Vec<Scene> {
         }
         _ => v,
     }
+}
+
+/// `n` indices of `0..len` spread evenly, `⌊i·len/n⌋` for `i < n`, in integers (a float step
+/// puts some of them one early: 50 · 1.14 = 56.99…); all of them when `n >= len`. The one rule
+/// of every capped part and every bench batch.
+pub fn evenly_spaced(len: usize, n: usize) -> Vec<usize> {
+    if n >= len {
+        return (0..len).collect();
+    }
+    (0..n).map(|i| i * len / n).collect()
 }
 
 fn cap(v: Vec<Scene>, c: Option<WindowCap>, f: fn(&WindowCap) -> usize) -> Vec<Scene> {
@@ -516,6 +525,9 @@ mod tests {
             .collect();
         assert_eq!(kept, vec![0, 2, 5, 7]);
         assert_eq!(thin(scenes(3), Some(4)).len(), 3);
+        // Where a float step rounds down (50 · 1.14 = 56.999…) the integer rule keeps 57.
+        assert_eq!(evenly_spaced(114, 100)[50], 57);
+        assert_eq!(evenly_spaced(3, 5), vec![0, 1, 2]);
     }
 
     #[test]
