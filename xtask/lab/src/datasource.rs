@@ -168,6 +168,21 @@ pub struct TrajnetSpec {
     pub test_fraction: f64,
     /// Window cap per part.
     pub max_windows: Option<WindowCap>,
+    /// How the scenes are prepared (`None`: the model's own,
+    /// [`Model::TRAJNET_PREP`](crate::registry::Model::TRAJNET_PREP), written out when the
+    /// experiment is resolved; a run directory's config written before this field existed
+    /// meant `Autobots`, the one preparation there was).
+    pub prep: Option<TrajnetPrep>,
+}
+
+/// How TrajNet++ scenes are prepared for a model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum TrajnetPrep {
+    /// AutoBots': centred on the primary agent's last observed point and rotated to its
+    /// heading, the closest agents kept and padded to a fixed count (the paper's AutoBot).
+    Autobots,
+    /// As the files give them: absolute positions, every agent of the scene.
+    Raw,
 }
 
 impl TrajnetSpec {
@@ -177,6 +192,12 @@ impl TrajnetSpec {
             "per file the first 10 % of scenes are validation (as AutoBots) and the last {:.0} % the test part (TrajNet++'s test futures are not public): contiguous blocks, so no scene is in two parts, but the scenes at a block's edge share frames with the neighbouring training scene (TrajNet++ scenes of one recording overlap in time)",
             100.0 * self.test_fraction
         );
+        let held_out = match self.prep.unwrap_or(TrajnetPrep::Autobots) {
+            TrajnetPrep::Autobots => format!("AutoBots' scene preparation; {held_out}"),
+            TrajnetPrep::Raw => {
+                format!("the scenes unprepared (absolute positions, every agent); {held_out}")
+            }
+        };
         if self.group == "synth" {
             format!("AutoBots' TrajNet++ `orca_synth.ndjson` (the paper's data); {held_out}")
         } else {
@@ -194,6 +215,7 @@ impl Default for TrajnetSpec {
             group: "synth".into(),
             test_fraction: 0.1,
             max_windows: None,
+            prep: None,
         }
     }
 }
@@ -440,7 +462,10 @@ pub fn load(spec: &DataSpec, data_dir: &Path) -> Result<Splits> {
         DataSpec::Trajnet(t) => {
             ensure(data_dir, DatasetId::Trajnet)?;
             let cfg = TrajnetConfig {
-                autobots: Some(AutobotsPrep::default()),
+                autobots: match t.prep.unwrap_or(TrajnetPrep::Autobots) {
+                    TrajnetPrep::Autobots => Some(AutobotsPrep::default()),
+                    TrajnetPrep::Raw => None,
+                },
                 keep_future_only: false,
             };
             let files: Vec<_> = sswnp_datasets::trajnet::trajnet_files(data_dir)?
@@ -528,6 +553,43 @@ mod tests {
         // Where a float step rounds down (50 · 1.14 = 56.999…) the integer rule keeps 57.
         assert_eq!(evenly_spaced(114, 100)[50], 57);
         assert_eq!(evenly_spaced(3, 5), vec![0, 1, 2]);
+    }
+
+    /// The raw preparation keeps the files' absolute positions; AutoBots' centres every scene
+    /// on its primary agent's last observed point.
+    #[test]
+    fn trajnet_raw_scenes_are_the_files_autobots_scenes_are_centred() {
+        let Some(dir) = std::env::var_os("SSWNP_DATA_DIR").map(std::path::PathBuf::from) else {
+            eprintln!("SSWNP_DATA_DIR not set: skipping (needs the TrajNet++ files)");
+            return;
+        };
+        let load_with = |prep| {
+            let spec = DataSpec::Trajnet(TrajnetSpec {
+                group: "real".into(),
+                max_windows: Some(WindowCap {
+                    train: 8,
+                    valid: 8,
+                    test: 8,
+                }),
+                prep: Some(prep),
+                ..Default::default()
+            });
+            load(&spec, &dir).unwrap().test
+        };
+        let (raw, auto) = (
+            load_with(TrajnetPrep::Raw),
+            load_with(TrajnetPrep::Autobots),
+        );
+        assert_eq!(raw.len(), auto.len());
+        let last = |s: &Scene| s.past[s.meta.primary.unwrap_or(0) * s.t_obs + s.t_obs - 1];
+        for s in &auto {
+            let p = last(s);
+            assert!(p[0].abs() < 1e-4 && p[1].abs() < 1e-4, "{p:?}");
+        }
+        assert!(
+            raw.iter().any(|s| last(s)[0].abs() > 0.5),
+            "raw scenes keep absolute positions"
+        );
     }
 
     #[test]

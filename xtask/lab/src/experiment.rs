@@ -60,6 +60,9 @@ impl<R: Registry> Experiment<R> {
     /// directory's `config.ron` keeps meaning the same run when a default changes.
     pub fn resolved(mut self) -> Result<Self> {
         self.training = Some(self.training());
+        if let DataSpec::Trajnet(t) = &mut self.data {
+            t.prep.get_or_insert_with(|| self.model.trajnet_prep());
+        }
         let (dataset, split) = (self.data.dataset(), self.data.split());
         if let Some(s) = &mut self.sswnp {
             let paper = crate::paper::omega_lambda(dataset, &split);
@@ -324,6 +327,31 @@ mod tests {
         )
         .unwrap_err();
         assert!(format!("{err:#}").contains("data.split"), "{err:#}");
+    }
+
+    #[test]
+    fn trajnet_scenes_are_prepared_as_the_model_asks_unless_the_config_says() {
+        let prep = |model: &str, prep: &str| {
+            let text =
+                format!(r#"(name: "t", model: {model}(()), data: Trajnet((group: "real"{prep})))"#);
+            match parse(&text, "t.ron").unwrap().resolved().unwrap().data {
+                DataSpec::Trajnet(t) => t.prep,
+                _ => unreachable!(),
+            }
+        };
+        use crate::datasource::TrajnetPrep::{Autobots, Raw};
+        assert_eq!(prep("Autobot", ""), Some(Autobots));
+        assert_eq!(prep("Gru", ""), Some(Raw));
+        assert_eq!(prep("Gru", ", prep: Some(Autobots)"), Some(Autobots));
+        // A run directory's config from before the field: resolved again, it is the same run.
+        let old = parse(
+            r#"(name: "t", model: Autobot(()), data: Trajnet((group: "real")))"#,
+            "old.ron",
+        )
+        .unwrap();
+        let new = old.clone().resolved().unwrap();
+        assert_ne!(old, new);
+        assert_eq!(old.resolved().unwrap(), new);
     }
 
     #[test]

@@ -131,6 +131,9 @@ pub trait Model: 'static {
     const K: usize = 20;
     /// Whole-test repeats of its own evaluation (models whose protocol averages repeats).
     const REPEATS: usize = 1;
+    /// How TrajNet++ scenes are prepared for it when a config leaves `prep` out: the raw
+    /// scenes, or AutoBots' preparation (the paper's AutoBot).
+    const TRAJNET_PREP: crate::datasource::TrajnetPrep = crate::datasource::TrajnetPrep::Raw;
     /// Builds the predictor for data of `shape`.
     fn build(spec: &Self::Spec, shape: DataShape, device: &Device) -> Result<Self::P>;
     /// The original's training schedule (optimiser, rate, schedule, batch, epochs).
@@ -161,6 +164,15 @@ pub trait ModelVisitor {
     type Output;
     /// Runs for model `M` with its settings.
     fn visit<M: Model>(self, spec: &M::Spec) -> Self::Output;
+}
+
+struct TrajnetPrepOf;
+
+impl ModelVisitor for TrajnetPrepOf {
+    type Output = crate::datasource::TrajnetPrep;
+    fn visit<M: Model>(self, _spec: &M::Spec) -> Self::Output {
+        M::TRAJNET_PREP
+    }
 }
 
 /// Reads `Predictor::loss_reduction` off a predictor built on the CPU for ETH-UCY's window
@@ -223,6 +235,10 @@ pub trait Registry:
     /// gradients are summed without changing the step (`reproduce --passes`).
     fn sums_over_scenes(&self) -> Result<bool> {
         self.visit(SumsOverScenes)
+    }
+    /// See [`Model::TRAJNET_PREP`].
+    fn trajnet_prep(&self) -> crate::datasource::TrajnetPrep {
+        self.visit(TrajnetPrepOf)
     }
     /// The model called `name`, or an error listing the registered ones.
     fn named(name: &str) -> Result<Self> {

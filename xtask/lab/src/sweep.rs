@@ -98,6 +98,7 @@ pub fn run<R: Registry>(a: Args) -> Result<()> {
             };
             let same = crate::experiment::load::<R>(&dir.join("config.ron"))
                 .ok()
+                .and_then(|c| c.resolved().ok())
                 .is_some_and(|c| c == resolved);
             let summary = match read_summary(&dir).filter(|_| same) {
                 Some(s) => {

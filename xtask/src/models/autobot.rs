@@ -37,6 +37,9 @@ impl Model for AutobotModel {
     type P = Autobot;
     type Spec = AutobotSpec;
     const NAME: &'static str = "autobot";
+    // The paper's TrajNet++ protocol: AutoBots' own scene preparation.
+    const TRAJNET_PREP: sswnp_lab::datasource::TrajnetPrep =
+        sswnp_lab::datasource::TrajnetPrep::Autobots;
     /// The c = 6 scene-level modes.
     const K: usize = 6;
 

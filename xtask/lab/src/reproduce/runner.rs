@@ -255,6 +255,7 @@ pub(super) fn run_one<R: Registry>(
     let resolved = exp.clone().resolved()?;
     let same_config = crate::experiment::load::<R>(&dir.join("config.ron"))
         .ok()
+        .and_then(|old| old.resolved().ok())
         .is_some_and(|old| old == resolved);
     match read_summary(dir).filter(|_| same_config) {
         Some(s) if a.retry_diverged && s.diverged.is_some() => {
@@ -366,7 +367,7 @@ pub(super) fn is_finished<R: Registry>(exp: &Experiment<R>, dir: &Path) -> bool 
         crate::experiment::load::<R>(&dir.join("config.ron")),
         exp.clone().resolved(),
     ) {
-        (Ok(old), Ok(new)) => old == new,
+        (Ok(old), Ok(new)) => old.resolved().is_ok_and(|old| old == new),
         _ => false,
     };
     same && read_summary(dir).is_some()

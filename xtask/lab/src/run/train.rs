@@ -34,7 +34,8 @@ pub(super) fn refuse_other_config<R: Registry>(
         return Ok(());
     }
     let old = match crate::experiment::load::<R>(&ron_path) {
-        Ok(old) if old == *exp => return Ok(()),
+        // Resolved again: a field added since it was written takes the value it then meant.
+        Ok(old) if old.clone().resolved().is_ok_and(|old| old == *exp) => return Ok(()),
         Ok(old) => crate::experiment::to_ron(&old),
         Err(e) if resume => return Err(e),
         Err(e) => format!("(unreadable: {e:#})"),
