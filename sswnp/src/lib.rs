@@ -92,6 +92,7 @@ pub mod predictor;
 pub mod recipe;
 pub mod rng;
 pub mod scene;
+mod step_state;
 pub mod train;
 pub mod wrapper;
 

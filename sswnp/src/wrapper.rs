@@ -11,6 +11,7 @@ use crate::predictor::LossReduction;
 use crate::predictor::{Predictor, Views};
 use crate::recipe::{NoisyAnchor, ViewWeighting};
 use crate::scene::{Observed, SceneBatch};
+use crate::step_state::StepState;
 
 /// An SSWNP setting that cannot be used.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -116,10 +117,8 @@ impl SswnpConfig {
                 noise_prediction: self.noise_prediction,
                 views: self.views,
                 anchor: self.anchor,
-                valid_k: 0,
-                clip_global_norm: None,
             },
-            guard: None,
+            step: StepState::default(),
         })
     }
 }
@@ -141,11 +140,6 @@ pub struct SswnpSettings {
     /// Where the noisy view is anchored.
     #[serde(default)]
     pub anchor: NoisyAnchor,
-    /// Samples drawn in each validation step for the `minADE@K` metric (0: none).
-    pub valid_k: usize,
-    /// Global gradient-norm clipping applied by the training step (none: off).
-    #[serde(default)]
-    pub clip_global_norm: Option<f32>,
 }
 
 /// A predictor trained with Self-Supervised Waypoint Noise Prediction.
@@ -160,9 +154,9 @@ pub struct Sswnp<P> {
     pub head: Option<NoiseHead>,
     #[module(skip)]
     settings: SswnpSettings,
-    /// Set by [`fit`](crate::train::fit): checks every training step for non-finite values.
+    /// What the training steps read besides the method (set by `train::fit`).
     #[module(skip)]
-    pub(crate) guard: Option<std::sync::Arc<crate::train::NonFiniteGuard>>,
+    pub(crate) step: StepState,
 }
 
 /// The losses of one training step, each `[1]`.
@@ -228,32 +222,6 @@ impl<P: Predictor> Sswnp<P> {
     /// The settings this module was built with.
     pub fn settings(&self) -> SswnpSettings {
         self.settings
-    }
-
-    /// Samples drawn per validation step for the `minADE@K` metric.
-    pub fn valid_k(&self) -> usize {
-        self.settings.valid_k
-    }
-
-    pub(crate) fn with_guard(
-        mut self,
-        guard: std::sync::Arc<crate::train::NonFiniteGuard>,
-    ) -> Self {
-        self.guard = Some(guard);
-        self
-    }
-
-    /// Sets the global gradient-norm clipping of the training step
-    /// ([`crate::train::clip_grad_global_norm`]; none: off).
-    pub fn with_clip_global_norm(mut self, max_norm: Option<f32>) -> Self {
-        self.settings.clip_global_norm = max_norm;
-        self
-    }
-
-    /// Sets the samples drawn per validation step (0 turns the metric off).
-    pub fn with_valid_k(mut self, k: usize) -> Self {
-        self.settings.valid_k = k;
-        self
     }
 
     /// Training forward pass on one batch: augmentation, the clean view, and (when SC or NP is

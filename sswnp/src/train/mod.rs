@@ -15,7 +15,6 @@
 mod checkpoint;
 mod clip;
 mod curves;
-mod guard;
 mod loader;
 mod metric;
 mod output;
@@ -38,12 +37,11 @@ use serde::{Deserialize, Serialize};
 
 // What a user of `fit` calls or reads; the loop's own machinery (resume points, the
 // non-finite guard, the metric adaptors) stays inside.
+pub use crate::step_state::{NonFiniteEvent, NonFinitePolicy, NonFiniteTerm};
 use checkpoint::{ResumePoint, drop_curves_after, resume_point};
 pub use checkpoint::{SkippedCheckpoint, complete_checkpoint_epochs, load_module_checked};
 pub use clip::clip_grad_global_norm;
 pub use curves::{CURVES_CSV, Curve, CurvePoint, read_curves, write_curves_csv};
-pub(crate) use guard::NonFiniteGuard;
-pub use guard::{NonFiniteEvent, NonFinitePolicy, NonFiniteTerm};
 pub use loader::EpochLoader;
 pub use metric::{DisplacementMetric, ScalarMetric};
 pub use output::SswnpOutput;
@@ -52,6 +50,7 @@ pub use renderer::EpochLogRenderer;
 use crate::metrics::MinReduction;
 use crate::predictor::Predictor;
 use crate::scene::Scene;
+use crate::step_state::{NonFiniteGuard, StepState};
 use crate::wrapper::Sswnp;
 
 /// Optimiser and its settings.
@@ -570,10 +569,11 @@ pub fn fit<P: Predictor>(
     let ad = device.clone().autodiff();
     let interrupter = burn::train::Interrupter::new();
     let guard = Arc::new(NonFiniteGuard::new(cfg.non_finite, interrupter.clone()));
-    let model = model
-        .with_valid_k(cfg.valid_k)
-        .with_guard(guard.clone())
-        .with_clip_global_norm(cfg.grad_clip_global_norm);
+    let model = model.with_step_state(StepState {
+        valid_k: cfg.valid_k,
+        clip_global_norm: cfg.grad_clip_global_norm,
+        guard: Some(guard.clone()),
+    });
     // `to_device` would give an intermediary module that cannot be optimised: fork instead,
     // unless the model was already built on an autodiff device.
     let model = if model.devices().first().is_some_and(|d| d.is_autodiff()) {

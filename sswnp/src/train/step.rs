@@ -4,11 +4,11 @@ use burn::optim::{GradientsAccumulator, GradientsParams};
 use burn::prelude::*;
 use burn::train::{InferenceStep, TrainOutput, TrainStep};
 
-use super::guard::{MAX_NAMED_PARAMETERS, NonFiniteEvent, NonFiniteTerm};
 use super::output::SswnpOutput;
 use crate::metrics::{MinReduction, min_displacement};
 use crate::predictor::Predictor;
 use crate::scene::SceneBatch;
+use crate::step_state::{MAX_NAMED_PARAMETERS, NonFiniteEvent, NonFiniteTerm};
 use crate::wrapper::{LossPart, Sswnp};
 
 impl<P: Predictor> TrainStep for Sswnp<P> {
@@ -31,7 +31,7 @@ impl<P: Predictor> TrainStep for Sswnp<P> {
         let (mut clean, mut noisy, mut ss) = (None, None, Vec::new());
         self.train_by_view(batch, |part| {
             let total = part.total(lambda, per_view);
-            if self.guard.is_some() {
+            if self.step_state().guard.is_some() {
                 bad = first_non_finite_part(&part, &total);
                 if bad.is_some() {
                     // No backward pass through a NaN: the step's update is empty.
@@ -48,13 +48,14 @@ impl<P: Predictor> TrainStep for Sswnp<P> {
         let grads = acc.grads();
         let grad_norm = (!grads.is_empty()).then(|| max_parameter_norm(self, &grads));
         let bad = bad.map(|term| (term, Vec::new())).or_else(|| {
-            self.guard
+            self.step_state()
+                .guard
                 .as_ref()
                 .filter(|_| !grads_finite(self, &grads))
                 .map(|_| (NonFiniteTerm::Gradient, non_finite_parameters(self, &grads)))
         });
         let skipped = bad.is_some();
-        let mut grads = match (bad, &self.guard) {
+        let mut grads = match (bad, &self.step_state().guard) {
             (Some((term, parameters)), Some(guard)) => {
                 guard.report(NonFiniteEvent {
                     epoch: epoch + 1,
@@ -66,7 +67,7 @@ impl<P: Predictor> TrainStep for Sswnp<P> {
             }
             _ => grads,
         };
-        if let Some(max_norm) = self.settings().clip_global_norm {
+        if let Some(max_norm) = self.step_state().clip_global_norm {
             super::clip::clip_grad_global_norm(self, &mut grads, max_norm);
         }
         // A part that was never built (after a non-finite one) logs as NaN, like its step.
@@ -235,7 +236,7 @@ impl<P: Predictor> InferenceStep for Sswnp<P> {
         }
         let scenes = batch.scenes();
         let loss = self.forward_valid(&batch);
-        let k = self.valid_k();
+        let k = self.step_state().valid_k;
         let displacement = (k > 0).then(|| {
             let [_, _, t_pred, _] = batch.target.future.dims();
             let samples = self.predict(&batch.observed, k);

@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 /// What a training step does when a loss term or a gradient is NaN or infinite.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub enum NonFinitePolicy {
-    /// Stop the run with [`TrainError::NonFinite`](super::TrainError::NonFinite).
+    /// Stop the run with `train::TrainError::NonFinite`.
     #[default]
     Stop,
     /// Leave the parameters unchanged for that step, count it, and go on.
@@ -77,7 +77,8 @@ impl NonFiniteEvent {
     }
 }
 
-/// Shared between the model copies burn-train makes and [`fit`](super::fit).
+/// Shared between the model copies burn-train makes and `train::fit`, which reads it after
+/// the last epoch.
 pub struct NonFiniteGuard {
     policy: NonFinitePolicy,
     interrupter: Interrupter,

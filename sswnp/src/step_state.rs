@@ -1,0 +1,42 @@
+//! What the training and validation steps read off the module burn-train hands them, beside
+//! the method's own settings: the samples of the validation metric, the gradient clipping and
+//! the non-finite guard. `train::fit` sets them from its config on the copy it trains; they are
+//! training state, not part of the method ([`SswnpSettings`](crate::wrapper::SswnpSettings)),
+//! and never saved with the weights. They ride on [`Sswnp`] only because burn-train calls its
+//! steps on the model itself; a wrapping module would prefix every parameter's record key and
+//! so break every checkpoint already written.
+
+mod guard;
+
+use std::sync::Arc;
+
+pub(crate) use guard::{MAX_NAMED_PARAMETERS, NonFiniteGuard};
+pub use guard::{NonFiniteEvent, NonFinitePolicy, NonFiniteTerm};
+
+use crate::predictor::Predictor;
+use crate::wrapper::Sswnp;
+
+/// The training side's settings on a module; the default (no metric, no clipping, no guard)
+/// is a module that was never handed to `train::fit`.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct StepState {
+    /// Samples drawn in each validation step for the `minADE@K` metric (0: none).
+    pub valid_k: usize,
+    /// Global gradient-norm clipping applied by the training step (none: off).
+    pub clip_global_norm: Option<f32>,
+    /// Checks every training step for non-finite values (none: unchecked).
+    pub guard: Option<Arc<NonFiniteGuard>>,
+}
+
+impl<P: Predictor> Sswnp<P> {
+    /// The module with the training side's settings replaced.
+    pub(crate) fn with_step_state(mut self, step: StepState) -> Self {
+        self.step = step;
+        self
+    }
+
+    /// The training side's settings.
+    pub(crate) fn step_state(&self) -> &StepState {
+        &self.step
+    }
+}
