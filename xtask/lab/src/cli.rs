@@ -6,8 +6,8 @@ use std::path::PathBuf;
 
 use crate::registry::Registry;
 use crate::{
-    data, datasource, device, experiment, plot, registry, reproduce, run, status, sweep, viz,
-    weights,
+    data_command, datasource, device, experiment, plot, registry, reproduce, run, status, sweep,
+    viz, weights,
 };
 
 use anyhow::{Result, bail};
@@ -109,7 +109,7 @@ pub enum Command {
     /// Data sets: fetch, verify, statistics.
     Data {
         #[command(subcommand)]
-        cmd: data::DataCommand,
+        cmd: data_command::DataCommand,
     },
     /// Pictures of a run (--run-dir) or a --save-predictions file: past, ground truth and K
     /// samples per window (PNG + SVG); --density, --compare RUN_B|FILE_B, --test-noise.
@@ -564,7 +564,7 @@ pub fn run<R: Registry>(command: Command) -> Result<()> {
                 device,
             })
         }
-        Command::Data { cmd } => data::run(cmd),
+        Command::Data { cmd } => data_command::run(cmd),
         Command::Viz { args, common } => {
             let (_, device) = device::resolve(common.device.as_deref())?;
             for f in viz::run_with_runs::<R>(&args, &common.data_dir, &device)? {

@@ -22,7 +22,7 @@ extern crate self as sswnp_lab;
 pub use serde;
 
 pub mod cli;
-pub mod data;
+pub mod data_command;
 pub mod datasource;
 pub mod device;
 pub mod experiment;

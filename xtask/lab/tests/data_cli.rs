@@ -3,20 +3,20 @@
 #[path = "../../../datasets/tests/common/mod.rs"]
 mod common;
 
-use sswnp_lab::data;
+use sswnp_lab::data_command;
 
 use clap::Parser;
 
 #[derive(Parser)]
 struct Cli {
     #[command(subcommand)]
-    cmd: data::DataCommand,
+    cmd: data_command::DataCommand,
 }
 
 fn run(args: &[&str]) -> (anyhow::Result<()>, String) {
     let cli = Cli::try_parse_from(std::iter::once("data").chain(args.iter().copied())).unwrap();
     let mut out = Vec::new();
-    let r = data::run_with(cli.cmd, &mut out);
+    let r = data_command::run_with(cli.cmd, &mut out);
     (r, String::from_utf8(out).unwrap())
 }
 
