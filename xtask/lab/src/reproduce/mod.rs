@@ -155,6 +155,35 @@ mod tests {
         assert_eq!(t.results, "eth/study");
     }
 
+    /// The committed config of the study's best recipe trains exactly what the study's
+    /// S-Mean-CleanLast trains (all but the name), so the ω sweep from it is that variant at
+    /// other ω: a config that shuffled its batches (the original never does) once made the
+    /// sweep a different experiment.
+    #[test]
+    fn the_best_recipe_config_trains_the_studys_variant() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../configs/eth/ssagcn-sswnp-mean-cleanlast.ron");
+        let p = Profile {
+            epochs: Some(100),
+            patience: Some(15),
+            grad_clip_norm: Some(10.0),
+            selection: Some(Selection::ValidMinAde),
+            ..Default::default()
+        };
+        let t = target("eth-study").unwrap();
+        for split in ["eth", "zara1"] {
+            let mut config = crate::experiment::load::<ModelSpec>(&path).unwrap();
+            config.data.set_split(split).unwrap();
+            let study = experiment::<ModelSpec>(t, "ssagcn", split, "S-Mean-CleanLast", 0, &p)
+                .unwrap()
+                .resolved()
+                .unwrap();
+            let mut config = config.resolved().unwrap();
+            config.name = study.name.clone();
+            assert_eq!(config, study, "{split}");
+        }
+    }
+
     /// The head's skill is the training L_ss of the selected epoch over ω², by hand; runs
     /// without a head have none.
     #[test]
