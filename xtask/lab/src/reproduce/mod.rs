@@ -39,6 +39,17 @@ mod tests {
     use super::*;
     use crate::testing::ModelSpec;
 
+    /// The SSWNP study's profile (`e100-p15-clip10-selade`).
+    fn study_profile() -> Profile {
+        Profile {
+            epochs: Some(100),
+            patience: Some(15),
+            grad_clip_norm: Some(10.0),
+            selection: Some(Selection::ValidMinAde),
+            ..Default::default()
+        }
+    }
+
     fn quick() -> Profile {
         Profile {
             quick: true,
@@ -88,13 +99,7 @@ mod tests {
                 "B+SC-Mean"
             ]
         );
-        let p = Profile {
-            epochs: Some(100),
-            patience: Some(15),
-            grad_clip_norm: Some(10.0),
-            selection: Some(Selection::ValidMinAde),
-            ..Default::default()
-        };
+        let p = study_profile();
         assert_eq!(p.tag(), "e100-p15-clip10-selade");
         let exp = |v: &str| experiment::<ModelSpec>(t, "ssagcn", "zara1", v, 2, &p).unwrap();
         let (b, b2, s, mean, clean_last, sc) = (
@@ -163,13 +168,7 @@ mod tests {
     fn the_best_recipe_config_trains_the_studys_variant() {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../../configs/eth/ssagcn-sswnp-mean-cleanlast.ron");
-        let p = Profile {
-            epochs: Some(100),
-            patience: Some(15),
-            grad_clip_norm: Some(10.0),
-            selection: Some(Selection::ValidMinAde),
-            ..Default::default()
-        };
+        let p = study_profile();
         let t = target("eth-study").unwrap();
         for split in ["eth", "zara1"] {
             let mut config = crate::experiment::load::<ModelSpec>(&path).unwrap();
