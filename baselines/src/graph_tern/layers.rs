@@ -247,11 +247,12 @@ impl PedCnn {
 /// A `kh×kw` conv with replicate padding `kh/2`, `kw/2` on both spatial axes: axis 2 is padded
 /// by repeating its edge rows, axis 3 (pedestrians) per window.
 ///
-/// One gather builds a replicate-padded copy of the plane in which every window carries its own
-/// `kw/2` edge columns on each side ([`Layout::replicate_padding`]), one valid convolution runs
-/// over it, and one gather reads the real pedestrians back. That is exactly a replicate-padded
-/// cross-correlation per window. (Shifting the output per kernel column instead costs one
-/// full-size scatter per column in the backward pass.)
+/// Lowered to one gather, one matmul over the positions and one gather
+/// ([`Layout::replicate_conv_plan`], [`crate::common::conv::ConvPlan`]): the unfold reads every
+/// pedestrian's neighbours inside its own window with the window's edges repeated, which is
+/// exactly a replicate-padded cross-correlation per window, with no padded copy of the plane.
+/// (Flex's own conv over a padded copy ran this at 37 GFLOP/s forward where a matmul runs at
+/// 170: its gemm has the 16 output channels as its rows.)
 ///
 /// # Shapes
 /// - `x`: `[B, C_in, H, P]`
@@ -259,22 +260,14 @@ impl PedCnn {
 pub fn replicate_conv(conv: &Conv2d, x: Tensor<4>, layout: &Layout) -> Tensor<4> {
     let [kh, kw] = conv.kernel_size;
     let [b, ci, rows, p] = x.dims();
-    let pad = layout.replicate_padding(rows, kh / 2, kw / 2);
-    // 2-D selects: Flex's N-D select indexes element by element with a division per axis.
-    let xp = x
-        .reshape([b * ci, rows * p])
-        .select(1, pad.gather.clone())
-        .reshape([b, ci, rows + 2 * (kh / 2), pad.width]);
-    let y = conv2d(
-        xp,
+    let [co, ..] = conv.weight.dims();
+    let plan = layout.replicate_conv_plan(rows, ci, co, [kh, kw]);
+    plan.apply(
+        x.reshape([b, ci, rows * p]),
         conv.weight.val(),
         conv.bias.as_ref().map(|b| b.val()),
-        ConvOptions::new([1, 1], [0, 0], [1, 1], 1),
-    ); // [B, C_out, H, width - 2·(kw/2)]
-    let [_, co, _, wout] = y.dims();
-    y.reshape([b * co, rows * wout])
-        .select(1, pad.back.clone())
-        .reshape([b, co, rows, p])
+    )
+    .reshape([b, co, rows, p])
 }
 
 #[cfg(test)]

@@ -5,11 +5,11 @@
 //! windows sorted by size so that windows with the same `N` are contiguous ("groups"):
 //!
 //! * Convolutions that slide over the pedestrian axis use replicate padding. Each such
-//!   convolution gathers a padded copy of its input in which every window carries its own
-//!   replicated edge columns ([`Layout::replicate_padding`]), runs one valid convolution over
-//!   it and gathers the real pedestrians back, so each window sees exactly the values its own
-//!   replicate padding would give, whatever its neighbours on the packed axis hold (see
-//!   [`super::layers::replicate_conv`]).
+//!   convolution is lowered to one gather, one matmul and one gather
+//!   ([`Layout::replicate_conv_plan`]) whose unfold reads, for every pedestrian, its own
+//!   window's neighbours with the window's edges repeated, so each window sees exactly the
+//!   values its own replicate padding would give, whatever its neighbours on the packed axis
+//!   hold (see [`super::layers::replicate_conv`]).
 //! * The graph convolution and the adjacency only couple pedestrians of the same window: they
 //!   run per group as a batched matmul over `[G, N, N]` blocks, with no padding at all, on data
 //!   only (the graph and the layer's input carry no gradient; see
@@ -19,6 +19,8 @@
 //! per pedestrian and runs on the packed axis directly.
 
 use burn::prelude::*;
+
+use crate::common::conv::ConvPlan;
 
 /// Windows of the same size, contiguous on the packed axis.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -43,19 +45,6 @@ impl Group {
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
-}
-
-/// Index maps of [`Layout::replicate_padding`].
-#[derive(Clone, Debug)]
-pub struct ReplicatePadding {
-    /// Columns of the padded plane (`Σ_w (N_w + 2·hc)`).
-    pub width: usize,
-    /// For each entry of the padded `(H + 2·hr) × width` plane, its source in the flattened
-    /// `H × P` plane.
-    pub gather: Tensor<1, Int>,
-    /// For each entry of the flattened `H × P` result, its position in the flattened
-    /// `H × (width − 2·hc)` output of the valid convolution.
-    pub back: Tensor<1, Int>,
 }
 
 /// How the windows of a batch sit on the packed pedestrian axis.
@@ -223,43 +212,42 @@ impl Layout {
         self.shifts[(d + m) as usize].clone()
     }
 
-    /// Index maps of a replicate-padded copy of an `(H, P)` plane for a `(2·hr+1)×(2·hc+1)`
-    /// convolution ([`super::layers::replicate_conv`]): every window gets `hc` copies of its
-    /// first and last pedestrian on either side, the rows `hr` copies of the first and last
-    /// row, and a valid convolution over the copy gives each window its own replicate-padded
-    /// result.
-    pub fn replicate_padding(&self, rows: usize, hr: usize, hc: usize) -> ReplicatePadding {
-        let mut cols = Vec::new(); // padded column -> packed pedestrian
-        let mut starts = Vec::with_capacity(self.counts.len());
-        for (&n, &off) in self.counts.iter().zip(&self.offsets) {
-            starts.push(cols.len());
-            if n == 0 {
-                continue;
-            }
-            let (n, hc) = (n as isize, hc as isize);
-            cols.extend((-hc..n + hc).map(|j| off + j.clamp(0, n - 1) as usize));
-        }
-        let width = cols.len();
+    /// The lowered convolution ([`ConvPlan`]) of a `kh×kw` kernel (odd sizes) with replicate
+    /// padding over an `(H, P)` plane ([`super::layers::replicate_conv`]): rows padded by
+    /// `kh/2` copies of the first and last row, and every window by `kw/2` copies of its own
+    /// first and last pedestrian. The padding is folded into the plan's unfold, so no padded
+    /// copy of the plane is made and no output is computed for a padded column.
+    pub fn replicate_conv_plan(
+        &self,
+        rows: usize,
+        c_in: usize,
+        c_out: usize,
+        [kh, kw]: [usize; 2],
+    ) -> ConvPlan {
+        assert!(kh % 2 == 1 && kw % 2 == 1, "odd kernels only");
+        let (hr, hc) = ((kh / 2) as isize, (kw / 2) as isize);
         let p = self.total;
-        let mut gather = Vec::with_capacity((rows + 2 * hr) * width);
-        for i in 0..rows + 2 * hr {
-            let src = i.saturating_sub(hr).min(rows.saturating_sub(1));
-            gather.extend(cols.iter().map(|&c| (src * p + c) as i64));
-        }
-        let wout = width.saturating_sub(2 * hc);
-        let mut back = vec![0i64; rows * p];
-        for t in 0..rows {
-            for ((&n, &off), &start) in self.counts.iter().zip(&self.offsets).zip(&starts) {
-                for j in 0..n {
-                    back[t * p + off + j] = (t * wout + start + j) as i64;
-                }
+        // For each pedestrian, its kw source pedestrians: its window's, clamped at the edges.
+        let mut cols = Vec::with_capacity(p * kw);
+        for (&n, &off) in self.counts.iter().zip(&self.offsets) {
+            let n = n as isize;
+            for q in 0..n {
+                cols.extend((q - hc..=q + hc).map(|j| off + j.clamp(0, n - 1) as usize));
             }
         }
-        ReplicatePadding {
-            width,
-            gather: int_tensor(gather, &self.device),
-            back: int_tensor(back, &self.device),
+        let hp = rows + 2 * hr as usize;
+        let mut unfold = Vec::with_capacity(hp * p * kw);
+        for r in 0..hp as isize {
+            let src = (r - hr).clamp(0, rows as isize - 1) as usize;
+            unfold.extend(cols.iter().map(|&c| src * p + c));
         }
+        let mut taps = Vec::with_capacity(rows * p * kh);
+        for r in 0..rows {
+            for q in 0..p {
+                taps.extend((0..kh).map(|t| (r + t) * p + q));
+            }
+        }
+        ConvPlan::new(c_in, c_out, rows * p, [kh, kw], &unfold, &taps)
     }
 
     /// Sums each window's entries of `x`, per row.

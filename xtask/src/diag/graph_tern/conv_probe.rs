@@ -34,38 +34,31 @@ pub fn run(b: usize, c: usize, h: usize, w: usize, k: usize, reps: usize) -> Res
         let _ = x.grad(&g).map(|t| t.sum().into_scalar::<f32>());
         all.push(t0.elapsed().as_secs_f64());
     }
-    // The same conv with blocks of `rb` output rows folded into the channels: a `[1, k]` conv
-    // from `c·(rb + k − 1)` to `c·rb` channels whose banded weight holds the row taps, over the
-    // blocks laid side by side on the width axis (`(rb + k − 1) / k` times the work).
-    for rb in [1, 2, 4, 5, 10, h] {
-        let nb = h.div_ceil(rb);
-        let (cin, cout) = (c * (rb + k - 1), c * rb);
-        let xf = Tensor::<4>::random([b, cin, 1, nb * (w + k - 1)], normal, &dev).require_grad();
-        let wf = Tensor::<4>::random([cout, cin, 1, k], normal, &dev).require_grad();
-        let (mut ffwd, mut fall) = (Vec::new(), Vec::new());
-        for _ in 0..reps.max(1) {
-            let t0 = std::time::Instant::now();
-            let y = conv2d(
-                xf.clone(),
-                wf.clone(),
-                None,
-                ConvOptions::new([1, 1], [0, 0], [1, 1], 1),
-            );
-            let _ = y.clone().sum().into_scalar::<f32>();
-            ffwd.push(t0.elapsed().as_secs_f64());
-            let g = y.sum().backward();
-            let _ = wf.grad(&g).map(|t| t.sum().into_scalar::<f32>());
-            let _ = xf.grad(&g).map(|t| t.sum().into_scalar::<f32>());
-            fall.push(t0.elapsed().as_secs_f64());
-        }
-        println!(
-            "row blocks of {rb}: [1, {k}] conv [{b}, {cin}, 1, {}] -> {cout}: forward {:.3} s, forward + backward {:.3} s ({:.1} useful GFLOP/s)",
-            nb * (w + k - 1),
-            median(&ffwd),
-            median(&fall),
-            3.0 * flops / median(&fall) / 1e9
+    // The same conv lowered to gather + matmul over the positions + gather, as Graph-TERN
+    // runs it (sswnp_baselines::common::conv::ConvPlan).
+    let plan = sswnp_baselines::common::conv::ConvPlan::valid(c, c, [h + k - 1, w + k - 1], [k, k]);
+    let (mut lfwd, mut lall) = (Vec::new(), Vec::new());
+    for _ in 0..reps.max(1) {
+        let t0 = std::time::Instant::now();
+        let y = plan.apply(
+            x.clone().reshape([b, c, (h + k - 1) * (w + k - 1)]),
+            wt.clone(),
+            None,
         );
+        let _ = y.clone().sum().into_scalar::<f32>();
+        lfwd.push(t0.elapsed().as_secs_f64());
+        let g = y.sum().backward();
+        let _ = wt.grad(&g).map(|t| t.sum().into_scalar::<f32>());
+        let _ = x.grad(&g).map(|t| t.sum().into_scalar::<f32>());
+        lall.push(t0.elapsed().as_secs_f64());
     }
+    println!(
+        "lowered (ConvPlan) {k}x{k} [{b}, {c}, {h}, {w}] -> {c}: forward {:.3} s ({:.1} GFLOP/s), forward + backward {:.3} s ({:.1} GFLOP/s)",
+        median(&lfwd),
+        flops / median(&lfwd) / 1e9,
+        median(&lall),
+        3.0 * flops / median(&lall) / 1e9
+    );
     let n = 1024;
     let a = Tensor::<2>::random([n, n], normal, &Device::flex());
     let _ = a.clone().matmul(a.clone()).sum().into_scalar::<f32>();
