@@ -11,10 +11,9 @@
 //! - [`pos_encoding`]: the sinusoidal positional table of AutoBot and GroupNet.
 //! - [`linear::linear_rows`]: a `Linear` on the 2-D token view of a higher-rank input (much
 //!   faster backward in Burn 0.22; AutoBot, GroupNet).
-//!
 //! - [`conv::ConvPlan`]: a stride-1 convolution as gather + one matmul over the positions +
-//!   gather, with any index maps (Graph-TERN's per-window replicate padding); 1.4× Flex's conv
-//!   on Graph-TERN's step.
+//!   gather, with any index maps (Graph-TERN's per-window replicate padding; its B step takes
+//!   0.67–0.74× the time it took with Flex's conv).
 //!
 //! Keep additions small and documented; a helper that only one port uses belongs in that port.
 
