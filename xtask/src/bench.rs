@@ -675,3 +675,81 @@ mod tests {
         assert_eq!(median(&a.step_ms), 15.5);
     }
 }
+
+/// `bench --only groupnet`: GroupNet's train step (forward of both views as the training loop
+/// runs it, one backward pass, Adam at lr 1e-4), B and B+SSWNP (ω 0.05, λ 0.01) alternating
+/// step by step after one warm-up step each, in this process, so with the allocator `xtask`
+/// trains with (mimalloc, freed memory kept). The 32 scenes are the 20 GroupNet NBA samples
+/// of `nba/groupnet_subset` (10 train, then 10 test) cycled to 32, the scenes the original
+/// PyTorch step was timed on (`results/benches/groupnet-step-2026-12-17.md`).
+pub fn run_groupnet(data_dir: &Path, rounds: usize) -> Result<()> {
+    use burn::optim::GradientsParams;
+    use burn::prelude::*;
+    use sswnp_baselines::groupnet::{GroupNetConfig, PAPER_LAMBDA, PAPER_OMEGA};
+    use sswnp_datasets::nba::{NbaConfig, NbaPart, load_groupnet};
+    const SCENES: usize = 32;
+    if rounds == 0 {
+        bail!("--groupnet-rounds: expected at least 1");
+    }
+    let cfg = NbaConfig::default();
+    let mut all = load_groupnet(data_dir, NbaPart::Train, &cfg)
+        .with_context(|| format!("GroupNet bench: NBA data under {}", data_dir.display()))?
+        .scenes;
+    all.extend(load_groupnet(data_dir, NbaPart::Test, &cfg)?.scenes);
+    if all.is_empty() {
+        bail!("GroupNet bench: no NBA scenes under {}", data_dir.display());
+    }
+    let scenes: Vec<_> = (0..SCENES).map(|i| all[i % all.len()].clone()).collect();
+    let ad = Device::flex().autodiff();
+    ad.seed(0);
+    let batch = SceneBatcher::default().batch_scenes(&scenes, &ad);
+    let variants = [
+        ("B", SswnpConfig::baseline()),
+        ("B+SSWNP", SswnpConfig::new(PAPER_OMEGA, PAPER_LAMBDA)),
+    ];
+    let mut models = Vec::new();
+    for (_, c) in &variants {
+        models.push(c.clone().init(GroupNetConfig::new().init(&ad), 5, &ad)?);
+    }
+    let mut opts: Vec<_> = variants.iter().map(|_| AdamConfig::new().init()).collect();
+    let rss0 = vm_hwm_mib();
+    let mut secs = vec![Vec::new(); variants.len()];
+    for round in 0..=rounds {
+        for (i, (m, o)) in models.iter_mut().zip(opts.iter_mut()).enumerate() {
+            let t0 = std::time::Instant::now();
+            let l = m.forward_train(batch.clone());
+            let g = GradientsParams::from_grads(l.total.backward(), &*m);
+            *m = o.step(1e-4, m.clone(), g);
+            let _ = l.clean.into_scalar::<f32>();
+            if round > 0 {
+                secs[i].push(t0.elapsed().as_secs_f64());
+            }
+        }
+    }
+    println!(
+        "\n== GroupNet train step (both views' forward, one backward, Adam), {SCENES} NBA scenes (the GroupNet subset's 20 cycled), {rounds} round(s) of B then B+SSWNP after one warm-up each; device flex, xtask's allocator =="
+    );
+    println!("{:<9} {:>10} {:>10}", "variant", "mean (ms)", "per agent");
+    let agents: usize = scenes.iter().map(|s| s.agents).sum();
+    for ((label, _), s) in variants.iter().zip(&secs) {
+        let mean = s.iter().sum::<f64>() / s.len() as f64;
+        println!(
+            "{label:<9} {:>10.1} {:>10.2}",
+            1e3 * mean,
+            1e3 * mean / agents as f64
+        );
+    }
+    let ratios: Vec<String> = secs[0]
+        .iter()
+        .zip(&secs[1])
+        .map(|(b, s)| format!("{:.3}", s / b))
+        .collect();
+    println!(
+        "B+SSWNP / B per round: {}; of the means {:.3}; peak RSS {:.0} MiB (before the steps {:.0})",
+        ratios.join(", "),
+        secs[1].iter().sum::<f64>() / secs[0].iter().sum::<f64>(),
+        vm_hwm_mib(),
+        rss0
+    );
+    Ok(())
+}

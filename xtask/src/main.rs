@@ -37,7 +37,7 @@ enum Command {
         /// Criterion's quick mode (fewer samples).
         #[arg(long)]
         quick: bool,
-        /// Which benches: all (default), gru (criterion + memory), graph-tern.
+        /// Which benches: all (default), gru (criterion + memory), graph-tern, groupnet.
         #[arg(long, default_value = "all")]
         only: String,
         /// Graph-TERN: windows per step, drawn evenly over the eth training part.
@@ -63,7 +63,10 @@ enum Command {
         /// consecutive (neighbouring windows, similar sizes: fewer groups, a faster pass).
         #[arg(long, value_enum, default_value = "shuffled")]
         graph_tern_order: bench::PassOrder,
-        /// Data directory (Graph-TERN bench).
+        /// GroupNet: rounds of one B and one B+SSWNP step, alternating.
+        #[arg(long, default_value_t = 5)]
+        groupnet_rounds: usize,
+        /// Data directory (Graph-TERN and GroupNet benches).
         #[arg(long, env = "SSWNP_DATA_DIR", default_value = "data")]
         data_dir: PathBuf,
         /// Device of the Graph-TERN bench (flex by default; e.g. wgpu with `--features wgpu`).
@@ -121,16 +124,20 @@ fn main() -> Result<()> {
             graph_tern_rounds,
             graph_tern_passes,
             graph_tern_order,
+            groupnet_rounds,
             data_dir,
             device,
         } => {
-            if !matches!(only.as_str(), "all" | "gru" | "graph-tern") {
-                anyhow::bail!("--only {only}: expected all, gru or graph-tern");
+            if !matches!(only.as_str(), "all" | "gru" | "graph-tern" | "groupnet") {
+                anyhow::bail!("--only {only}: expected all, gru, graph-tern or groupnet");
             }
-            if only != "graph-tern" {
+            if matches!(only.as_str(), "all" | "gru") {
                 bench::run(filter.as_deref(), quick)?;
             }
-            if only != "gru" {
+            if matches!(only.as_str(), "all" | "groupnet") {
+                bench::run_groupnet(&data_dir, groupnet_rounds)?;
+            }
+            if matches!(only.as_str(), "all" | "graph-tern") {
                 bench::run_graph_tern(
                     &data_dir,
                     graph_tern_windows,
