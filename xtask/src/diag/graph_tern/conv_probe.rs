@@ -18,40 +18,37 @@ pub fn run(b: usize, c: usize, h: usize, w: usize, k: usize, reps: usize) -> Res
     let x = Tensor::<4>::random([b, c, h + k - 1, w + k - 1], normal, &dev).require_grad();
     let wt = Tensor::<4>::random([c, c, k, k], normal, &dev).require_grad();
     let flops = 2.0 * (b * c * c * k * k * h * w) as f64;
-    let (mut fwd, mut all) = (Vec::new(), Vec::new());
-    for _ in 0..reps.max(1) {
-        let t0 = std::time::Instant::now();
-        let y = conv2d(
+    // Forward, then forward + backward (both gradients read), of one way to run the conv.
+    let time = |conv: &dyn Fn() -> Tensor<4>| {
+        let (mut fwd, mut all) = (Vec::new(), Vec::new());
+        for _ in 0..reps.max(1) {
+            let t0 = std::time::Instant::now();
+            let y = conv();
+            let _ = y.clone().sum().into_scalar::<f32>();
+            fwd.push(t0.elapsed().as_secs_f64());
+            let g = y.sum().backward();
+            let _ = wt.grad(&g).map(|t| t.sum().into_scalar::<f32>());
+            let _ = x.grad(&g).map(|t| t.sum().into_scalar::<f32>());
+            all.push(t0.elapsed().as_secs_f64());
+        }
+        (fwd, all)
+    };
+    let (fwd, all) = time(&|| {
+        conv2d(
             x.clone(),
             wt.clone(),
             None,
             ConvOptions::new([1, 1], [0, 0], [1, 1], 1),
-        );
-        let _ = y.clone().sum().into_scalar::<f32>();
-        fwd.push(t0.elapsed().as_secs_f64());
-        let g = y.sum().backward();
-        let _ = wt.grad(&g).map(|t| t.sum().into_scalar::<f32>());
-        let _ = x.grad(&g).map(|t| t.sum().into_scalar::<f32>());
-        all.push(t0.elapsed().as_secs_f64());
-    }
+        )
+    });
     // The same conv lowered to gather + matmul over the positions + gather, as Graph-TERN
     // runs it (sswnp_baselines::common::conv::ConvPlan).
-    let plan = sswnp_baselines::common::conv::ConvPlan::valid(c, c, [h + k - 1, w + k - 1], [k, k]);
-    let (mut lfwd, mut lall) = (Vec::new(), Vec::new());
-    for _ in 0..reps.max(1) {
-        let t0 = std::time::Instant::now();
-        let y = plan.apply(
-            x.clone().reshape([b, c, (h + k - 1) * (w + k - 1)]),
-            wt.clone(),
-            None,
-        );
-        let _ = y.clone().sum().into_scalar::<f32>();
-        lfwd.push(t0.elapsed().as_secs_f64());
-        let g = y.sum().backward();
-        let _ = wt.grad(&g).map(|t| t.sum().into_scalar::<f32>());
-        let _ = x.grad(&g).map(|t| t.sum().into_scalar::<f32>());
-        lall.push(t0.elapsed().as_secs_f64());
-    }
+    let (hp, wp) = (h + k - 1, w + k - 1);
+    let plan = sswnp_baselines::common::conv::ConvPlan::valid(c, c, [hp, wp], [k, k]);
+    let (lfwd, lall) = time(&|| {
+        plan.apply(x.clone().reshape([b, c, hp * wp]), wt.clone(), None)
+            .reshape([b, c, h, w])
+    });
     println!(
         "lowered (ConvPlan) {k}x{k} [{b}, {c}, {h}, {w}] -> {c}: forward {:.3} s ({:.1} GFLOP/s), forward + backward {:.3} s ({:.1} GFLOP/s)",
         median(&lfwd),
