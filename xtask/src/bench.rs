@@ -753,3 +753,257 @@ pub fn run_groupnet(data_dir: &Path, rounds: usize) -> Result<()> {
     );
     Ok(())
 }
+
+/// `bench --only ssagcn`: one full epoch of SSAGCN training on the eth split's training part
+/// as `reproduce` trains it (the windows in file order, never shuffled, batches of 64 with the
+/// original's 63/64 quirk, plain SGD at lr 0.01), B and B+SSWNP (eth's ω 0.01, λ 0.1) in this
+/// process after one untimed warm-up epoch each, the variant that goes first alternating from
+/// round to round. An epoch, not a few batches: the first windows are small scenes, the
+/// crowded UNIV ones come later.
+pub fn run_ssagcn(data_dir: &Path, rounds: usize) -> Result<()> {
+    use burn::optim::{GradientsParams, SgdConfig};
+    use burn::prelude::*;
+    use sswnp_baselines::ssagcn::SsagcnConfig;
+    use sswnp_datasets::eth_ucy::{EthSplit, EthUcyConfig, Part, load_part};
+    const BATCH: usize = 64;
+    if rounds == 0 {
+        bail!("--ssagcn-rounds: expected at least 1");
+    }
+    let scenes = load_part(
+        data_dir,
+        EthSplit::Eth,
+        Part::Train,
+        &EthUcyConfig::default(),
+    )
+    .with_context(|| {
+        format!(
+            "SSAGCN bench: eth training part under {}",
+            data_dir.display()
+        )
+    })?
+    .scenes;
+    if scenes.is_empty() {
+        bail!(
+            "SSAGCN bench: no eth training windows under {}",
+            data_dir.display()
+        );
+    }
+    let ad = Device::flex().autodiff();
+    ad.seed(0);
+    let batches: Vec<_> = scenes
+        .chunks(BATCH)
+        .map(|c| SceneBatcher::default().batch_scenes(c, &ad))
+        .collect();
+    let variants = [
+        ("B", SswnpConfig::baseline()),
+        ("B+SSWNP", SswnpConfig::new(0.01, 0.1)),
+    ];
+    let mut models = Vec::new();
+    for (_, c) in &variants {
+        let base = SsagcnConfig::new()
+            .with_batch_quirk(Some(BATCH))
+            .init(&ad)?;
+        models.push(c.clone().init(base, 8, &ad)?);
+    }
+    let mut opts: Vec<_> = variants.iter().map(|_| SgdConfig::new().init()).collect();
+    let rss0 = vm_hwm_mib();
+    let mut secs = vec![Vec::new(); variants.len()];
+    for round in 0..=rounds {
+        let order = if round % 2 == 1 { [0, 1] } else { [1, 0] };
+        for i in order {
+            let (m, o) = (&mut models[i], &mut opts[i]);
+            let t0 = std::time::Instant::now();
+            for b in &batches {
+                let l = m.forward_train(b.clone());
+                let g = GradientsParams::from_grads(l.total.backward(), &*m);
+                *m = o.step(0.01, m.clone(), g);
+                // Reading a value makes the step finish before the next one is queued.
+                let _ = l.clean.into_scalar::<f32>();
+            }
+            if round > 0 {
+                secs[i].push(t0.elapsed().as_secs_f64());
+            }
+        }
+    }
+    let peds: usize = scenes.iter().map(|s| s.agents).sum();
+    println!(
+        "\n== SSAGCN training epoch (forward, backward, SGD per batch of {BATCH}), eth training part: {} windows, {} batches, {peds} pedestrian-windows (max {} per window); {rounds} round(s) after one warm-up epoch each, the first variant alternating; device flex, xtask's allocator ==",
+        scenes.len(),
+        batches.len(),
+        scenes.iter().map(|s| s.agents).max().unwrap_or(0)
+    );
+    println!(
+        "{:<9} {:>28} {:>12} {:>14}",
+        "variant", "epoch per round (s)", "ms/window", "ms/pedestrian"
+    );
+    for ((label, _), s) in variants.iter().zip(&secs) {
+        let mean = s.iter().sum::<f64>() / s.len() as f64;
+        let per: Vec<String> = s.iter().map(|x| format!("{x:.2}")).collect();
+        println!(
+            "{label:<9} {:>28} {:>12.3} {:>14.3}",
+            per.join(", "),
+            1e3 * mean / scenes.len() as f64,
+            1e3 * mean / peds as f64
+        );
+    }
+    let ratios: Vec<String> = secs[0]
+        .iter()
+        .zip(&secs[1])
+        .map(|(b, s)| format!("{:.3}", s / b))
+        .collect();
+    println!(
+        "B+SSWNP / B per round: {}; of the means {:.3}; peak RSS {:.0} MiB (before the epochs {:.0})",
+        ratios.join(", "),
+        secs[1].iter().sum::<f64>() / secs[0].iter().sum::<f64>(),
+        vm_hwm_mib(),
+        rss0
+    );
+    Ok(())
+}
+
+/// The scenes of `bench --only autobot`, as `[scenes, T_obs + T_pred, 6, 2]` little-endian f32
+/// in `.npy` layout with NaN where a point is missing (agents beyond a scene's count included):
+/// the layout of AutoBots' TrajNet++ files (`create_data_npys.py`), so that the original's own
+/// loader code reads the very batch this bench times.
+fn write_autobots_npy(path: &Path, scenes: &[sswnp::Scene], slots: usize) -> Result<()> {
+    let t = scenes.first().map(|s| s.t_obs + s.t_pred).unwrap_or(0);
+    let mut header = format!(
+        "{{'descr': '<f4', 'fortran_order': False, 'shape': ({}, {t}, {slots}, 2), }}",
+        scenes.len()
+    );
+    // magic (6) + version (2) + length (2) + header + '\n' is a multiple of 64.
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend((header.len() as u16).to_le_bytes());
+    out.extend(header.as_bytes());
+    for s in scenes {
+        if s.t_obs + s.t_pred != t || s.agents > slots {
+            bail!("--autobot-npy: scenes of unequal length or more than {slots} agents");
+        }
+        for step in 0..t {
+            for a in 0..slots {
+                let p = if a >= s.agents {
+                    None
+                } else if step < s.t_obs {
+                    let i = a * s.t_obs + step;
+                    s.past_valid[i].then(|| s.past[i])
+                } else {
+                    let i = a * s.t_pred + step - s.t_obs;
+                    s.future_valid[i].then(|| s.future[i])
+                };
+                for v in p.unwrap_or([f32::NAN; 2]) {
+                    out.extend(v.to_le_bytes());
+                }
+            }
+        }
+    }
+    std::fs::write(path, out).with_context(|| format!("writing {}", path.display()))
+}
+
+/// `bench --only autobot`: AutoBot-Joint's train step as `reproduce trajnet` trains it (forward,
+/// the full loss, backward, global-norm clip 5, Adam), B and B+SSWNP (ω = λ = 0.1) on 64
+/// TrajNet++ training scenes drawn evenly over the training part (AutoBots' preparation; the
+/// paper's `synth` group when present, else the real files), alternating step by step after one
+/// warm-up step each, the variant that goes first alternating from round to round.
+/// `npy`: also write those scenes for the original's loader (see [`write_autobots_npy`]).
+pub fn run_autobot(data_dir: &Path, rounds: usize, npy: Option<&Path>) -> Result<()> {
+    use burn::optim::GradientsParams;
+    use burn::prelude::*;
+    use sswnp_baselines::autobot::AutobotConfig;
+    use sswnp_baselines::autobot::train::{GRAD_CLIP_NORM, LEARNING_RATE, optimizer};
+    use sswnp_lab::datasource::{DataSpec, TrajnetSpec, load};
+    const SCENES: usize = 64;
+    const SLOTS: usize = 6;
+    if rounds == 0 {
+        bail!("--autobot-rounds: expected at least 1");
+    }
+    let spec = |group: &str| {
+        DataSpec::Trajnet(TrajnetSpec {
+            group: group.into(),
+            ..Default::default()
+        })
+    };
+    let (group, splits) = match load(&spec("synth"), data_dir) {
+        Ok(s) => ("synth", s),
+        Err(_) => (
+            "real",
+            load(&spec("real"), data_dir).with_context(|| {
+                format!("AutoBot bench: TrajNet++ data under {}", data_dir.display())
+            })?,
+        ),
+    };
+    let scenes = evenly_picked(&splits.train, SCENES);
+    if let Some(p) = npy {
+        write_autobots_npy(p, &scenes, SLOTS)?;
+        println!("wrote the {} scenes to {}", scenes.len(), p.display());
+    }
+    let ad = Device::flex().autodiff();
+    let batch = SceneBatcher { min_agents: SLOTS }.batch_scenes(&scenes, &ad);
+    let variants = [
+        ("B", SswnpConfig::baseline()),
+        ("B+SSWNP", SswnpConfig::new(0.1, 0.1)),
+    ];
+    let mut models = Vec::new();
+    for (_, c) in &variants {
+        ad.seed(1);
+        models.push(Some(c.clone().init(
+            AutobotConfig::new().init(&ad)?,
+            9,
+            &ad,
+        )?));
+    }
+    let mut opts: Vec<_> = variants.iter().map(|_| optimizer()).collect();
+    let rss0 = vm_hwm_mib();
+    let mut secs = vec![Vec::new(); variants.len()];
+    for round in 0..=rounds {
+        let order = if round % 2 == 1 { [0, 1] } else { [1, 0] };
+        for i in order {
+            let m = models[i].take().expect("model");
+            let t0 = std::time::Instant::now();
+            let l = m.forward_train(batch.clone());
+            let mut g = GradientsParams::from_grads(l.total.backward(), &m);
+            sswnp::train::clip_grad_global_norm(&m, &mut g, GRAD_CLIP_NORM);
+            models[i] = Some(opts[i].step(LEARNING_RATE, m, g));
+            let _ = l.clean.into_scalar::<f32>();
+            if round > 0 {
+                secs[i].push(t0.elapsed().as_secs_f64());
+            }
+        }
+    }
+    let agents: usize = scenes.iter().map(|s| s.agents).sum();
+    println!(
+        "\n== AutoBot-Joint train step (forward, loss, backward, clip 5, Adam), {} TrajNet++ training scenes of group `{group}` drawn evenly of {} ({agents} agents, {SLOTS} slots each); {rounds} round(s) after one warm-up step each, the first variant alternating; device flex, xtask's allocator ==",
+        scenes.len(),
+        splits.train.len()
+    );
+    println!(
+        "{:<9} {:>30} {:>10} {:>12}",
+        "variant", "step per round (ms)", "mean (ms)", "ms/scene"
+    );
+    for ((label, _), s) in variants.iter().zip(&secs) {
+        let mean = s.iter().sum::<f64>() / s.len() as f64;
+        let per: Vec<String> = s.iter().map(|x| format!("{:.0}", 1e3 * x)).collect();
+        println!(
+            "{label:<9} {:>30} {:>10.1} {:>12.2}",
+            per.join(", "),
+            1e3 * mean,
+            1e3 * mean / scenes.len() as f64
+        );
+    }
+    let ratios: Vec<String> = secs[0]
+        .iter()
+        .zip(&secs[1])
+        .map(|(b, s)| format!("{:.3}", s / b))
+        .collect();
+    println!(
+        "B+SSWNP / B per round: {}; of the means {:.3}; peak RSS {:.0} MiB (before the steps {:.0})",
+        ratios.join(", "),
+        secs[1].iter().sum::<f64>() / secs[0].iter().sum::<f64>(),
+        vm_hwm_mib(),
+        rss0
+    );
+    Ok(())
+}

@@ -37,7 +37,7 @@ enum Command {
         /// Criterion's quick mode (fewer samples).
         #[arg(long)]
         quick: bool,
-        /// Which benches: all (default), gru (criterion + memory), graph-tern, groupnet.
+        /// Which benches: all (default), gru (criterion + memory), graph-tern, groupnet, ssagcn, autobot.
         #[arg(long, default_value = "all")]
         only: String,
         /// Graph-TERN: windows per step, drawn evenly over the eth training part.
@@ -66,7 +66,17 @@ enum Command {
         /// GroupNet: rounds of one B and one B+SSWNP step, alternating.
         #[arg(long, default_value_t = 5)]
         groupnet_rounds: usize,
-        /// Data directory (Graph-TERN and GroupNet benches).
+        /// SSAGCN: rounds of one B and one B+SSWNP training epoch, alternating which goes first.
+        #[arg(long, default_value_t = 3)]
+        ssagcn_rounds: usize,
+        /// AutoBot: rounds of one B and one B+SSWNP step, alternating which goes first.
+        #[arg(long, default_value_t = 3)]
+        autobot_rounds: usize,
+        /// AutoBot: also write the bench's scenes here in AutoBots' `.npy` layout
+        /// (`[scenes, 21, 6, 2]`, NaN where missing), for timing the original on them.
+        #[arg(long)]
+        autobot_npy: Option<PathBuf>,
+        /// Data directory (the Graph-TERN, GroupNet, SSAGCN and AutoBot benches).
         #[arg(long, env = "SSWNP_DATA_DIR", default_value = "data")]
         data_dir: PathBuf,
         /// Device of the Graph-TERN bench (flex by default; e.g. wgpu with `--features wgpu`).
@@ -125,17 +135,31 @@ fn main() -> Result<()> {
             graph_tern_passes,
             graph_tern_order,
             groupnet_rounds,
+            ssagcn_rounds,
+            autobot_rounds,
+            autobot_npy,
             data_dir,
             device,
         } => {
-            if !matches!(only.as_str(), "all" | "gru" | "graph-tern" | "groupnet") {
-                anyhow::bail!("--only {only}: expected all, gru, graph-tern or groupnet");
+            if !matches!(
+                only.as_str(),
+                "all" | "gru" | "graph-tern" | "groupnet" | "ssagcn" | "autobot"
+            ) {
+                anyhow::bail!(
+                    "--only {only}: expected all, gru, graph-tern, groupnet, ssagcn or autobot"
+                );
             }
             if matches!(only.as_str(), "all" | "gru") {
                 bench::run(filter.as_deref(), quick)?;
             }
             if matches!(only.as_str(), "all" | "groupnet") {
                 bench::run_groupnet(&data_dir, groupnet_rounds)?;
+            }
+            if matches!(only.as_str(), "all" | "ssagcn") {
+                bench::run_ssagcn(&data_dir, ssagcn_rounds)?;
+            }
+            if matches!(only.as_str(), "all" | "autobot") {
+                bench::run_autobot(&data_dir, autobot_rounds, autobot_npy.as_deref())?;
             }
             if matches!(only.as_str(), "all" | "graph-tern") {
                 bench::run_graph_tern(
