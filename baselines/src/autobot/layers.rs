@@ -18,19 +18,22 @@ use burn::nn::transformer::{
 use burn::prelude::*;
 use burn::tensor::activation::{quiet_softmax, softmax};
 use burn::tensor::{Distribution, TensorData};
-use rand::rngs::StdRng;
-use rand::{RngExt, SeedableRng};
+use chacha20::ChaCha12Rng;
+use rand::{Rng, SeedableRng};
 
 pub use crate::common::linear::linear_rows;
 
 /// Inverted dropout with `Dropout::forward`'s semantics: in training on an autodiff device each
 /// element is kept with probability `1 − p` and scaled by `1 / (1 − p)`; otherwise the input is
-/// returned. The mask comes from a ChaCha12 generator seeded by one draw of the device's
-/// stream, so `Device::seed` still fixes every mask.
+/// returned. The mask comes from a ChaCha12 generator (rand's `StdRng`) seeded by one draw of
+/// the device's stream, so `Device::seed` still fixes every mask.
 ///
 /// Why not `Dropout::forward`: Burn samples each mask element through its generic
 /// distribution sampler, which took 12–15 % of an AutoBot training step on Flex; one integer
-/// comparison per element is far cheaper.
+/// comparison per element is far cheaper. The mask is filled in chunks on Rayon's pool, each
+/// chunk from its own word position of the one stream, so it is the sequential fill's mask
+/// bit for bit on any number of threads (`mask_matches_a_sequential_fill`); filled on one
+/// thread it was ~15 % of a step.
 ///
 /// # Shapes
 /// - `x`: any; returns the same
@@ -39,24 +42,35 @@ pub fn dropout<const D: usize>(drop: &Dropout, x: Tensor<D>) -> Tensor<D> {
     if !drop.training.is_enabled() || !device.is_autodiff() || drop.prob == 0.0 {
         return x;
     }
-    let keep = 1.0 - drop.prob;
     let seed = Tensor::<1>::random([3], Distribution::Default, &device)
         .into_data()
         .iter::<f32>()
         .fold(0u64, |s, v| s.rotate_left(24) ^ u64::from(v.to_bits()));
-    let mut rng = StdRng::seed_from_u64(seed);
+    let shape = x.shape();
+    let mask = keep_mask(seed, shape.num_elements(), 1.0 - drop.prob);
+    x * Tensor::<D>::from_data(TensorData::new(mask, shape), &device)
+}
+
+/// `n` inverted-dropout factors (`1 / keep` with probability `keep`, else 0) from the ChaCha12
+/// stream of `StdRng::seed_from_u64(seed)`: element `i` is decided by the stream's word `i`.
+fn keep_mask(seed: u64, n: usize, keep: f64) -> Vec<f32> {
+    use rayon::prelude::*;
+    // Words per parallel chunk (a multiple of ChaCha's 16-word block).
+    const CHUNK: usize = 1 << 16;
     // P(u32 < threshold) = keep, to 2^-32.
     let threshold = (keep * 4_294_967_296.0) as u64;
     let scale = (1.0 / keep) as f32;
-    let shape = x.shape();
-    // Bulk generation, then a branch-free map: far cheaper than one `next_u32` per element.
-    let mut bits = vec![0u32; shape.num_elements()];
-    rng.fill(&mut bits[..]);
-    let mask: Vec<f32> = bits
-        .iter()
-        .map(|&u| f32::from(u8::from(u64::from(u) < threshold)) * scale)
-        .collect();
-    x * Tensor::<D>::from_data(TensorData::new(mask, shape), &device)
+    let mut mask = vec![0f32; n];
+    mask.par_chunks_mut(CHUNK).enumerate().for_each(|(k, out)| {
+        // Not `Clone`: each chunk seeds its own copy of the stream (a key setup, ~100 ns).
+        let mut rng = ChaCha12Rng::seed_from_u64(seed);
+        rng.set_word_pos((k * CHUNK) as u128);
+        // Word by word: `fill` on a `u32` slice goes through a 4-byte copy per word.
+        for m in out.iter_mut() {
+            *m = f32::from(u8::from(u64::from(rng.next_u32()) < threshold)) * scale;
+        }
+    });
+    mask
 }
 
 /// The feed-forward block (`PositionWiseFeedForward::forward`) on the token view.
@@ -269,6 +283,27 @@ mod tests {
 
     use super::*;
     use crate::autobot::torch_encoder_stack;
+
+    /// The chunked parallel mask is the one a single sequential fill of `StdRng` gives (the
+    /// previous implementation), across chunk edges and for a length that is no multiple of
+    /// anything, and its keep rate is `1 − p`.
+    #[test]
+    fn mask_matches_a_sequential_fill() {
+        let (seed, n, keep) = (0x5eed_0123_4567_89ab, 3 * (1 << 16) + 1234, 0.9);
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        let mut bits = vec![0u32; n];
+        rand::RngExt::fill(&mut rng, &mut bits[..]);
+        let threshold = (keep * 4_294_967_296.0) as u64;
+        let scale = (1.0 / keep) as f32;
+        let want: Vec<f32> = bits
+            .iter()
+            .map(|&u| if u64::from(u) < threshold { scale } else { 0.0 })
+            .collect();
+        let got = keep_mask(seed, n, keep);
+        assert_eq!(got, want);
+        let kept = got.iter().filter(|&&m| m > 0.0).count() as f64 / n as f64;
+        assert!((kept - keep).abs() < 0.005, "kept {kept}");
+    }
 
     fn max_abs_diff<const D: usize>(a: Tensor<D>, b: Tensor<D>) -> f32 {
         (a - b).abs().max().into_scalar::<f32>()

@@ -5,7 +5,7 @@
 
 use burn::nn::{Initializer, Linear};
 use burn::prelude::*;
-use burn::tensor::activation::{relu, sigmoid, tanh};
+use burn::tensor::activation::{relu, sigmoid};
 
 use super::mlp::{Mlp, MlpConfig, linear_zero_bias};
 use crate::common::linear::linear_rows;
@@ -76,11 +76,25 @@ impl StackedGru {
             );
             let reset = rz.clone().slice([0..r, 0..hd]);
             let update = rz.slice([0..r, hd..2 * hd]);
-            let n = tanh(gi_t.slice([0..r, 2 * hd..h3]) + reset * gh.slice([0..r, 2 * hd..h3]));
+            let n = tanh_via_sigmoid(
+                gi_t.slice([0..r, 2 * hd..h3]) + reset * gh.slice([0..r, 2 * hd..h3]),
+            );
             h = n.clone() + update * (h - n);
         }
         h
     }
+}
+
+/// `tanh(x) = 2·σ(2x) − 1`. Flex evaluates both with scalar libm calls, and `tanhf` (through
+/// `expm1f`) costs ~4× a sigmoid per element: the GRU's candidate gate in this form made
+/// GroupNet's B step 8 % faster (`bench --only groupnet`, 1,443 → 1,325 ms, alternating
+/// builds). The cancellation near 0 costs at most ~1e-7 absolute, below f32's rounding of the
+/// gate's inputs.
+///
+/// # Shapes
+/// - `x`: any; returns the same
+fn tanh_via_sigmoid<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    sigmoid(x.mul_scalar(2.0)).mul_scalar(2.0).sub_scalar(1.0)
 }
 
 /// One decompose block: `d = x_true − x̂_prev` → Conv1d(2→32, k 3, pad 1) + ReLU → GRU(32→96)
@@ -272,5 +286,30 @@ impl Decoder {
         let pred = pred.expect("at least one block");
         let rec = rec.expect("at least one block");
         (pred + anchor, rec)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Against Burn's `tanh` over the range a GRU gate sees and beyond, and exact at the
+    /// saturated ends.
+    #[test]
+    fn tanh_via_sigmoid_is_tanh() {
+        let d = Device::flex();
+        let xs: Vec<f32> = (0..=4800).map(|i| -12.0 + i as f32 * 0.005).collect();
+        let x = Tensor::<1>::from_floats(xs.as_slice(), &d);
+        let want = burn::tensor::activation::tanh(x.clone());
+        let diff = (tanh_via_sigmoid(x) - want)
+            .abs()
+            .max()
+            .into_scalar::<f32>();
+        assert!(diff < 3e-7, "max |diff| {diff}");
+        let ends = tanh_via_sigmoid(Tensor::<1>::from_floats([-60.0, 60.0], &d));
+        assert_eq!(
+            ends.into_data().try_into_vec::<f32>().unwrap(),
+            vec![-1.0, 1.0]
+        );
     }
 }
