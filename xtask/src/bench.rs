@@ -909,7 +909,7 @@ fn write_autobots_npy(path: &Path, scenes: &[sswnp::Scene], slots: usize) -> Res
 /// paper's `synth` group when present, else the real files), alternating step by step after one
 /// warm-up step each, the variant that goes first alternating from round to round.
 /// `npy`: also write those scenes for the original's loader (see [`write_autobots_npy`]).
-pub fn run_autobot(data_dir: &Path, rounds: usize, npy: Option<&Path>) -> Result<()> {
+pub fn run_autobot(data_dir: &Path, rounds: usize, npy: Option<&Path>, b_only: bool) -> Result<()> {
     use burn::optim::GradientsParams;
     use burn::prelude::*;
     use sswnp_baselines::autobot::AutobotConfig;
@@ -942,10 +942,10 @@ pub fn run_autobot(data_dir: &Path, rounds: usize, npy: Option<&Path>) -> Result
     }
     let ad = Device::flex().autodiff();
     let batch = SceneBatcher { min_agents: SLOTS }.batch_scenes(&scenes, &ad);
-    let variants = [
-        ("B", SswnpConfig::baseline()),
-        ("B+SSWNP", SswnpConfig::new(0.1, 0.1)),
-    ];
+    let mut variants = vec![("B", SswnpConfig::baseline())];
+    if !b_only {
+        variants.push(("B+SSWNP", SswnpConfig::new(0.1, 0.1)));
+    }
     let mut models = Vec::new();
     for (_, c) in &variants {
         ad.seed(1);
@@ -959,7 +959,10 @@ pub fn run_autobot(data_dir: &Path, rounds: usize, npy: Option<&Path>) -> Result
     let rss0 = vm_hwm_mib();
     let mut secs = vec![Vec::new(); variants.len()];
     for round in 0..=rounds {
-        let order = if round % 2 == 1 { [0, 1] } else { [1, 0] };
+        let mut order: Vec<usize> = (0..variants.len()).collect();
+        if round % 2 == 0 {
+            order.reverse();
+        }
         for i in order {
             let m = models[i].take().expect("model");
             let t0 = std::time::Instant::now();
@@ -992,6 +995,14 @@ pub fn run_autobot(data_dir: &Path, rounds: usize, npy: Option<&Path>) -> Result
             1e3 * mean,
             1e3 * mean / scenes.len() as f64
         );
+    }
+    if b_only {
+        println!(
+            "peak RSS {:.0} MiB (before the steps {:.0})",
+            vm_hwm_mib(),
+            rss0
+        );
+        return Ok(());
     }
     let ratios: Vec<String> = secs[0]
         .iter()

@@ -76,6 +76,9 @@ enum Command {
         /// (`[scenes, 21, 6, 2]`, NaN where missing), for timing the original on them.
         #[arg(long)]
         autobot_npy: Option<PathBuf>,
+        /// AutoBot: time B alone (its peak memory without a B+SSWNP model in the process).
+        #[arg(long)]
+        autobot_b_only: bool,
         /// Data directory (the Graph-TERN, GroupNet, SSAGCN and AutoBot benches).
         #[arg(long, env = "SSWNP_DATA_DIR", default_value = "data")]
         data_dir: PathBuf,
@@ -138,6 +141,7 @@ fn main() -> Result<()> {
             ssagcn_rounds,
             autobot_rounds,
             autobot_npy,
+            autobot_b_only,
             data_dir,
             device,
         } => {
@@ -159,7 +163,12 @@ fn main() -> Result<()> {
                 bench::run_ssagcn(&data_dir, ssagcn_rounds)?;
             }
             if matches!(only.as_str(), "all" | "autobot") {
-                bench::run_autobot(&data_dir, autobot_rounds, autobot_npy.as_deref())?;
+                bench::run_autobot(
+                    &data_dir,
+                    autobot_rounds,
+                    autobot_npy.as_deref(),
+                    autobot_b_only,
+                )?;
             }
             if matches!(only.as_str(), "all" | "graph-tern") {
                 bench::run_graph_tern(
