@@ -623,6 +623,50 @@ fn print_split_estimates(data_dir: &Path, rows: &[GraphTernProbe]) -> Result<()>
 mod tests {
     use super::*;
 
+    /// The header numpy's `np.load` expects (magic, version 1.0, a dict padded so the data
+    /// starts at a multiple of 64) and the values at `[scene, step, agent, xy]`, NaN where a
+    /// point is missing or the agent slot is empty.
+    #[test]
+    fn autobots_npy_layout() {
+        let mut s = sswnp::Scene::complete(
+            2,
+            1,
+            0.4,
+            vec![[1.0, 2.0], [3.0, 4.0], [5.0, 6.0], [7.0, 8.0]],
+            vec![[9.0, 10.0], [11.0, 12.0]],
+            Default::default(),
+        );
+        s.past_valid[2] = false; // agent 1, step 0
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.npy");
+        write_autobots_npy(&path, &[s], 3).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        assert_eq!(&bytes[..8], b"\x93NUMPY\x01\x00");
+        let hlen = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+        assert_eq!((10 + hlen) % 64, 0);
+        let header = std::str::from_utf8(&bytes[10..10 + hlen]).unwrap();
+        assert!(header.contains("'descr': '<f4'") && header.contains("'shape': (1, 3, 3, 2)"));
+        assert!(header.ends_with('\n'));
+        let v: Vec<f32> = bytes[10 + hlen..]
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+            .collect();
+        assert_eq!(v.len(), 3 * 3 * 2);
+        let at = |t: usize, a: usize| [v[(t * 3 + a) * 2], v[(t * 3 + a) * 2 + 1]];
+        assert_eq!(at(0, 0), [1.0, 2.0]);
+        assert_eq!(at(1, 0), [3.0, 4.0]);
+        assert!(at(0, 1)[0].is_nan() && at(0, 1)[1].is_nan());
+        assert_eq!(at(1, 1), [7.0, 8.0]);
+        assert_eq!(at(2, 0), [9.0, 10.0]);
+        assert_eq!(at(2, 1), [11.0, 12.0]);
+        for t in 0..3 {
+            assert!(
+                at(t, 2).iter().all(|x| x.is_nan()),
+                "empty slot at step {t}"
+            );
+        }
+    }
+
     #[test]
     fn permutation_is_a_fixed_permutation_that_mixes() {
         let p = sswnp::rng::permutation(128, 0);
