@@ -623,9 +623,27 @@ fn print_split_estimates(data_dir: &Path, rows: &[GraphTernProbe]) -> Result<()>
 mod tests {
     use super::*;
 
-    /// The header numpy's `np.load` expects (magic, version 1.0, a dict padded so the data
-    /// starts at a multiple of 64) and the values at `[scene, step, agent, xy]`, NaN where a
-    /// point is missing or the agent slot is empty.
+    /// A warm-up round of every variant, then `rounds` timed ones, the first variant
+    /// alternating (variant 0 first in the first timed round); one time per variant and round.
+    #[test]
+    fn alternating_rounds_order_and_counts() {
+        let mut calls = Vec::new();
+        let secs = alternating_rounds(2, 3, |i| {
+            calls.push(i);
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(calls, [1, 0, 0, 1, 1, 0, 0, 1]);
+        assert_eq!(secs.iter().map(Vec::len).collect::<Vec<_>>(), [3, 3]);
+        let one = alternating_rounds(1, 2, |_| Ok(())).unwrap();
+        assert_eq!(one[0].len(), 2);
+        assert!(
+            alternating_rounds(2, 1, |i| if i == 0 { anyhow::bail!("x") } else { Ok(()) }).is_err()
+        );
+    }
+
+    /// An `.npy` file (read back with npyz, as numpy's `np.load` reads it) of `<f4` values
+    /// `[scene, step, agent, xy]`, NaN where a point is missing or the agent slot is empty.
     #[test]
     fn autobots_npy_layout() {
         let mut s = sswnp::Scene::complete(
@@ -641,16 +659,11 @@ mod tests {
         let path = dir.path().join("s.npy");
         write_autobots_npy(&path, &[s], 3).unwrap();
         let bytes = std::fs::read(&path).unwrap();
-        assert_eq!(&bytes[..8], b"\x93NUMPY\x01\x00");
-        let hlen = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
-        assert_eq!((10 + hlen) % 64, 0);
-        let header = std::str::from_utf8(&bytes[10..10 + hlen]).unwrap();
-        assert!(header.contains("'descr': '<f4'") && header.contains("'shape': (1, 3, 3, 2)"));
-        assert!(header.ends_with('\n'));
-        let v: Vec<f32> = bytes[10 + hlen..]
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
-            .collect();
+        assert_eq!(&bytes[..6], b"\x93NUMPY");
+        let npy = npyz::NpyFile::new(&bytes[..]).unwrap();
+        assert_eq!(npy.shape(), &[1, 3, 3, 2]);
+        assert_eq!(npy.dtype().descr(), "'<f4'");
+        let v: Vec<f32> = npy.into_vec().unwrap();
         assert_eq!(v.len(), 3 * 3 * 2);
         let at = |t: usize, a: usize| [v[(t * 3 + a) * 2], v[(t * 3 + a) * 2 + 1]];
         assert_eq!(at(0, 0), [1.0, 2.0]);
@@ -720,6 +733,55 @@ mod tests {
     }
 }
 
+/// Times `rounds` rounds of `run(i)` for each of `variants` variants after one untimed warm-up
+/// round, the variant that runs first alternating from round to round (the first timed round
+/// starts with variant 0) so that a drift of the machine's speed does not bias their ratio.
+/// Returns each variant's timed seconds, one per round.
+fn alternating_rounds(
+    variants: usize,
+    rounds: usize,
+    mut run: impl FnMut(usize) -> Result<()>,
+) -> Result<Vec<Vec<f64>>> {
+    let mut secs = vec![Vec::new(); variants];
+    for round in 0..=rounds {
+        let mut order: Vec<usize> = (0..variants).collect();
+        if round % 2 == 0 {
+            order.reverse();
+        }
+        for i in order {
+            let t0 = std::time::Instant::now();
+            run(i)?;
+            if round > 0 {
+                secs[i].push(t0.elapsed().as_secs_f64());
+            }
+        }
+    }
+    Ok(secs)
+}
+
+/// The closing line of a two-variant bench: B+SSWNP / B per round and of the means (variant 0
+/// is B, 1 is B+SSWNP), and the process's peak RSS; one variant: the peak RSS only.
+fn print_ratios_and_peak(secs: &[Vec<f64>], rss0: f64, what: &str) {
+    let peak = format!(
+        "peak RSS {:.0} MiB (before the {what} {rss0:.0})",
+        vm_hwm_mib()
+    );
+    let [b, s] = secs else {
+        println!("{peak}");
+        return;
+    };
+    let ratios: Vec<String> = b
+        .iter()
+        .zip(s)
+        .map(|(b, s)| format!("{:.3}", s / b))
+        .collect();
+    println!(
+        "B+SSWNP / B per round: {}; of the means {:.3}; {peak}",
+        ratios.join(", "),
+        s.iter().sum::<f64>() / b.iter().sum::<f64>(),
+    );
+}
+
 /// `bench --only groupnet`: GroupNet's train step (forward of both views as the training loop
 /// runs it, one backward pass, Adam at lr 1e-4), B and B+SSWNP (ω 0.05, λ 0.01) alternating
 /// step by step after one warm-up step each, in this process, so with the allocator `xtask`
@@ -757,21 +819,16 @@ pub fn run_groupnet(data_dir: &Path, rounds: usize) -> Result<()> {
     }
     let mut opts: Vec<_> = variants.iter().map(|_| AdamConfig::new().init()).collect();
     let rss0 = vm_hwm_mib();
-    let mut secs = vec![Vec::new(); variants.len()];
-    for round in 0..=rounds {
-        for (i, (m, o)) in models.iter_mut().zip(opts.iter_mut()).enumerate() {
-            let t0 = std::time::Instant::now();
-            let l = m.forward_train(batch.clone());
-            let g = GradientsParams::from_grads(l.total.backward(), &*m);
-            *m = o.step(1e-4, m.clone(), g);
-            let _ = l.clean.into_scalar::<f32>();
-            if round > 0 {
-                secs[i].push(t0.elapsed().as_secs_f64());
-            }
-        }
-    }
+    let secs = alternating_rounds(variants.len(), rounds, |i| {
+        let (m, o) = (&mut models[i], &mut opts[i]);
+        let l = m.forward_train(batch.clone());
+        let g = GradientsParams::from_grads(l.total.backward(), &*m);
+        *m = o.step(1e-4, m.clone(), g);
+        let _ = l.clean.into_scalar::<f32>();
+        Ok(())
+    })?;
     println!(
-        "\n== GroupNet train step (both views' forward, one backward, Adam), {SCENES} NBA scenes (the GroupNet subset's 20 cycled), {rounds} round(s) of B then B+SSWNP after one warm-up each; device flex, xtask's allocator =="
+        "\n== GroupNet train step (both views' forward, one backward, Adam), {SCENES} NBA scenes (the GroupNet subset's 20 cycled), {rounds} round(s) after one warm-up step each, the first variant alternating; device flex, xtask's allocator =="
     );
     println!("{:<9} {:>10} {:>10}", "variant", "mean (ms)", "per agent");
     let agents: usize = scenes.iter().map(|s| s.agents).sum();
@@ -783,18 +840,7 @@ pub fn run_groupnet(data_dir: &Path, rounds: usize) -> Result<()> {
             1e3 * mean / agents as f64
         );
     }
-    let ratios: Vec<String> = secs[0]
-        .iter()
-        .zip(&secs[1])
-        .map(|(b, s)| format!("{:.3}", s / b))
-        .collect();
-    println!(
-        "B+SSWNP / B per round: {}; of the means {:.3}; peak RSS {:.0} MiB (before the steps {:.0})",
-        ratios.join(", "),
-        secs[1].iter().sum::<f64>() / secs[0].iter().sum::<f64>(),
-        vm_hwm_mib(),
-        rss0
-    );
+    print_ratios_and_peak(&secs, rss0, "steps");
     Ok(())
 }
 
@@ -851,24 +897,17 @@ pub fn run_ssagcn(data_dir: &Path, rounds: usize) -> Result<()> {
     }
     let mut opts: Vec<_> = variants.iter().map(|_| SgdConfig::new().init()).collect();
     let rss0 = vm_hwm_mib();
-    let mut secs = vec![Vec::new(); variants.len()];
-    for round in 0..=rounds {
-        let order = if round % 2 == 1 { [0, 1] } else { [1, 0] };
-        for i in order {
-            let (m, o) = (&mut models[i], &mut opts[i]);
-            let t0 = std::time::Instant::now();
-            for b in &batches {
-                let l = m.forward_train(b.clone());
-                let g = GradientsParams::from_grads(l.total.backward(), &*m);
-                *m = o.step(0.01, m.clone(), g);
-                // Reading a value makes the step finish before the next one is queued.
-                let _ = l.clean.into_scalar::<f32>();
-            }
-            if round > 0 {
-                secs[i].push(t0.elapsed().as_secs_f64());
-            }
+    let secs = alternating_rounds(variants.len(), rounds, |i| {
+        let (m, o) = (&mut models[i], &mut opts[i]);
+        for b in &batches {
+            let l = m.forward_train(b.clone());
+            let g = GradientsParams::from_grads(l.total.backward(), &*m);
+            *m = o.step(0.01, m.clone(), g);
+            // Reading a value makes the step finish before the next one is queued.
+            let _ = l.clean.into_scalar::<f32>();
         }
-    }
+        Ok(())
+    })?;
     let peds: usize = scenes.iter().map(|s| s.agents).sum();
     println!(
         "\n== SSAGCN training epoch (forward, backward, SGD per batch of {BATCH}), eth training part: {} windows, {} batches, {peds} pedestrian-windows (max {} per window); {rounds} round(s) after one warm-up epoch each, the first variant alternating; device flex, xtask's allocator ==",
@@ -890,18 +929,7 @@ pub fn run_ssagcn(data_dir: &Path, rounds: usize) -> Result<()> {
             1e3 * mean / peds as f64
         );
     }
-    let ratios: Vec<String> = secs[0]
-        .iter()
-        .zip(&secs[1])
-        .map(|(b, s)| format!("{:.3}", s / b))
-        .collect();
-    println!(
-        "B+SSWNP / B per round: {}; of the means {:.3}; peak RSS {:.0} MiB (before the epochs {:.0})",
-        ratios.join(", "),
-        secs[1].iter().sum::<f64>() / secs[0].iter().sum::<f64>(),
-        vm_hwm_mib(),
-        rss0
-    );
+    print_ratios_and_peak(&secs, rss0, "epochs");
     Ok(())
 }
 
@@ -911,18 +939,7 @@ pub fn run_ssagcn(data_dir: &Path, rounds: usize) -> Result<()> {
 /// loader code reads the very batch this bench times.
 fn write_autobots_npy(path: &Path, scenes: &[sswnp::Scene], slots: usize) -> Result<()> {
     let t = scenes.first().map(|s| s.t_obs + s.t_pred).unwrap_or(0);
-    let mut header = format!(
-        "{{'descr': '<f4', 'fortran_order': False, 'shape': ({}, {t}, {slots}, 2), }}",
-        scenes.len()
-    );
-    // magic (6) + version (2) + length (2) + header + '\n' is a multiple of 64.
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(' ');
-    }
-    header.push('\n');
-    let mut out = b"\x93NUMPY\x01\x00".to_vec();
-    out.extend((header.len() as u16).to_le_bytes());
-    out.extend(header.as_bytes());
+    let mut values = Vec::with_capacity(scenes.len() * t * slots * 2);
     for s in scenes {
         if s.t_obs + s.t_pred != t || s.agents > slots {
             bail!("--autobot-npy: scenes of unequal length or more than {slots} agents");
@@ -938,13 +955,24 @@ fn write_autobots_npy(path: &Path, scenes: &[sswnp::Scene], slots: usize) -> Res
                     let i = a * s.t_pred + step - s.t_obs;
                     s.future_valid[i].then(|| s.future[i])
                 };
-                for v in p.unwrap_or([f32::NAN; 2]) {
-                    out.extend(v.to_le_bytes());
-                }
+                values.extend(p.unwrap_or([f32::NAN; 2]));
             }
         }
     }
-    std::fs::write(path, out).with_context(|| format!("writing {}", path.display()))
+    let file = std::io::BufWriter::new(
+        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
+    );
+    let shape = [scenes.len() as u64, t as u64, slots as u64, 2];
+    use npyz::WriterBuilder;
+    let mut w = npyz::WriteOptions::<f32>::new()
+        .default_dtype()
+        .shape(&shape)
+        .writer(file)
+        .begin_nd()
+        .with_context(|| format!("writing {}", path.display()))?;
+    w.extend(values)
+        .and_then(|_| w.finish())
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 /// `bench --only autobot`: AutoBot-Joint's train step as `reproduce trajnet` trains it (forward,
@@ -1001,25 +1029,15 @@ pub fn run_autobot(data_dir: &Path, rounds: usize, npy: Option<&Path>, b_only: b
     }
     let mut opts: Vec<_> = variants.iter().map(|_| optimizer()).collect();
     let rss0 = vm_hwm_mib();
-    let mut secs = vec![Vec::new(); variants.len()];
-    for round in 0..=rounds {
-        let mut order: Vec<usize> = (0..variants.len()).collect();
-        if round % 2 == 0 {
-            order.reverse();
-        }
-        for i in order {
-            let m = models[i].take().expect("model");
-            let t0 = std::time::Instant::now();
-            let l = m.forward_train(batch.clone());
-            let mut g = GradientsParams::from_grads(l.total.backward(), &m);
-            sswnp::train::clip_grad_global_norm(&m, &mut g, GRAD_CLIP_NORM);
-            models[i] = Some(opts[i].step(LEARNING_RATE, m, g));
-            let _ = l.clean.into_scalar::<f32>();
-            if round > 0 {
-                secs[i].push(t0.elapsed().as_secs_f64());
-            }
-        }
-    }
+    let secs = alternating_rounds(variants.len(), rounds, |i| {
+        let m = models[i].take().expect("model");
+        let l = m.forward_train(batch.clone());
+        let mut g = GradientsParams::from_grads(l.total.backward(), &m);
+        sswnp::train::clip_grad_global_norm(&m, &mut g, GRAD_CLIP_NORM);
+        models[i] = Some(opts[i].step(LEARNING_RATE, m, g));
+        let _ = l.clean.into_scalar::<f32>();
+        Ok(())
+    })?;
     let agents: usize = scenes.iter().map(|s| s.agents).sum();
     println!(
         "\n== AutoBot-Joint train step (forward, loss, backward, clip 5, Adam), {} TrajNet++ training scenes of group `{group}` drawn evenly of {} ({agents} agents, {SLOTS} slots each); {rounds} round(s) after one warm-up step each, the first variant alternating; device flex, xtask's allocator ==",
@@ -1040,25 +1058,6 @@ pub fn run_autobot(data_dir: &Path, rounds: usize, npy: Option<&Path>, b_only: b
             1e3 * mean / scenes.len() as f64
         );
     }
-    if b_only {
-        println!(
-            "peak RSS {:.0} MiB (before the steps {:.0})",
-            vm_hwm_mib(),
-            rss0
-        );
-        return Ok(());
-    }
-    let ratios: Vec<String> = secs[0]
-        .iter()
-        .zip(&secs[1])
-        .map(|(b, s)| format!("{:.3}", s / b))
-        .collect();
-    println!(
-        "B+SSWNP / B per round: {}; of the means {:.3}; peak RSS {:.0} MiB (before the steps {:.0})",
-        ratios.join(", "),
-        secs[1].iter().sum::<f64>() / secs[0].iter().sum::<f64>(),
-        vm_hwm_mib(),
-        rss0
-    );
+    print_ratios_and_peak(&secs, rss0, "steps");
     Ok(())
 }
