@@ -57,28 +57,42 @@ impl StackedGru {
 
     /// Runs the sequence from a zero state and returns the last hidden state.
     ///
+    /// Each gate has its own slice of the stacked weights, taken once, and each step reads
+    /// its own time slice of the narrow input: slicing the wide gate activations instead
+    /// (`[R, 3H]` per step) makes every slice's backward zero-fill and copy a full-size
+    /// buffer, 7 of them per step.
+    ///
     /// # Shapes
     /// - `x`: `[R, T, d_in]` → `[R, H]`
     pub fn last_state(&self, x: Tensor<3>) -> Tensor<2> {
-        let [r, t, _] = x.dims();
+        let [r, t, d_in] = x.dims();
         let h3 = self.hh.weight.dims()[1];
         let hd = h3 / 3;
-        let gi = linear_rows(&self.ih, x); // [R, T, 3H], all steps at once
-        let mut h = Tensor::<2>::zeros([r, hd], &gi.device());
+        let gate = |l: &Linear, g: usize| {
+            let w = l.weight.val().narrow(1, g * hd, hd);
+            let b = l
+                .bias
+                .as_ref()
+                .map(|b| b.val().narrow(0, g * hd, hd).unsqueeze_dim(0));
+            (w, b)
+        };
+        let affine = |x: Tensor<2>, (w, b): &(Tensor<2>, Option<Tensor<2>>)| {
+            let y = x.matmul(w.clone());
+            match b {
+                Some(b) => y + b.clone(),
+                None => y,
+            }
+        };
+        let (ir, iz, inn) = (gate(&self.ih, 0), gate(&self.ih, 1), gate(&self.ih, 2));
+        let (hr, hz, hn) = (gate(&self.hh, 0), gate(&self.hh, 1), gate(&self.hh, 2));
+        // Time-major, so that a step is a contiguous block of rows.
+        let xs = x.swap_dims(0, 1).reshape([t * r, d_in]);
+        let mut h = Tensor::<2>::zeros([r, hd], &xs.device());
         for step in 0..t {
-            let gi_t = gi
-                .clone()
-                .slice([0..r, step..step + 1, 0..h3])
-                .reshape([r, h3]);
-            let gh = self.hh.forward(h.clone());
-            let rz = sigmoid(
-                gi_t.clone().slice([0..r, 0..2 * hd]) + gh.clone().slice([0..r, 0..2 * hd]),
-            );
-            let reset = rz.clone().slice([0..r, 0..hd]);
-            let update = rz.slice([0..r, hd..2 * hd]);
-            let n = tanh_via_sigmoid(
-                gi_t.slice([0..r, 2 * hd..h3]) + reset * gh.slice([0..r, 2 * hd..h3]),
-            );
+            let x_t = xs.clone().narrow(0, step * r, r);
+            let reset = sigmoid(affine(x_t.clone(), &ir) + affine(h.clone(), &hr));
+            let update = sigmoid(affine(x_t.clone(), &iz) + affine(h.clone(), &hz));
+            let n = tanh_via_sigmoid(affine(x_t, &inn) + reset * affine(h.clone(), &hn));
             h = n.clone() + update * (h - n);
         }
         h
