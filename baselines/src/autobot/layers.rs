@@ -33,7 +33,7 @@ pub use crate::common::linear::linear_rows;
 /// comparison per element is far cheaper. The mask is filled in chunks on Rayon's pool, each
 /// chunk from its own word position of the one stream, so it is the sequential fill's mask
 /// bit for bit on any number of threads (`mask_matches_a_sequential_fill`); filled on one
-/// thread it was ~15 % of a step.
+/// thread it was 17 % of a step's profile samples.
 ///
 /// # Shapes
 /// - `x`: any; returns the same

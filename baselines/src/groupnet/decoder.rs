@@ -100,10 +100,11 @@ impl StackedGru {
 }
 
 /// `tanh(x) = 2·σ(2x) − 1`. Flex evaluates both with scalar libm calls, and `tanhf` (through
-/// `expm1f`) costs ~4× a sigmoid per element: the GRU's candidate gate in this form made
-/// GroupNet's B step 8 % faster (`bench --only groupnet`, 1,443 → 1,325 ms, alternating
-/// builds). The cancellation near 0 costs at most ~1e-7 absolute, below f32's rounding of the
-/// gate's inputs.
+/// `expm1f`) costs ~4× a sigmoid per element. GroupNet's B step with the candidate gate in
+/// this form: 0.95× of the mean in 8 alternating processes of `bench --only groupnet
+/// --groupnet-rounds 5` (within this machine's spread; `results/benches/ports-vs-originals.md`).
+/// The cancellation near 0 costs at most ~1e-7 absolute, below f32's rounding of the gate's
+/// inputs.
 ///
 /// # Shapes
 /// - `x`: any; returns the same
