@@ -85,6 +85,7 @@
 /// version and features.
 pub use burn;
 
+pub mod draw;
 pub mod eval;
 pub mod metrics;
 pub mod noise;

@@ -2,7 +2,6 @@
 
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
-use burn::tensor::Distribution;
 use burn::tensor::activation;
 use serde::{Deserialize, Serialize};
 
@@ -99,7 +98,8 @@ impl NoiseHead {
 /// Samples `Φ = ω·N(0,1)` per agent, step and coordinate, zero wherever `noise_mask` or the
 /// observation's own `past_mask` is 0 (padding and missing points are never noised).
 ///
-/// Draws from the device RNG of `observed.past`, so a seeded device gives the same noise.
+/// Draws through [`crate::draw::standard_normal`] on the device of `observed.past`, so a
+/// seeded device gives the same noise.
 ///
 /// # Shapes
 /// - `noise_mask`: `[scenes, agents, T_obs]`
@@ -112,7 +112,7 @@ pub fn sample_waypoint_noise(observed: &Observed, noise_mask: Tensor<3>, omega: 
         // No draw at all: ω = 0 must not consume random numbers that the model would use.
         return Tensor::zeros(dims, &device);
     }
-    Tensor::<4>::random(dims, Distribution::Normal(0.0, 1.0), &device).mul_scalar(omega) * mask
+    crate::draw::standard_normal(dims, &device).mul_scalar(omega) * mask
 }
 
 /// Mean squared error over the waypoints that may carry noise only.

@@ -611,9 +611,9 @@ impl Predictor for LastPoint {
 }
 
 /// The clean and the noisy view's `L_tp` of one training step of `LastPoint` at ω = 0.5.
-fn view_losses(anchor: crate::NoisyAnchor) -> (f32, f32) {
+fn view_losses(anchor: crate::NoisyAnchor, seed: u64) -> (f32, f32) {
     let device = Device::flex().autodiff();
-    device.seed(5);
+    device.seed(seed);
     let m = LastPoint {
         enc: LinearConfig::new(8, 6).init(&device),
         clean_anchor: false,
@@ -636,14 +636,28 @@ fn view_losses(anchor: crate::NoisyAnchor) -> (f32, f32) {
 #[test]
 fn each_anchoring_scores_the_noisy_view_as_its_definition_says() {
     let _rng = rng_lock();
-    // The paper's: a noised last point scored against the clean future costs more.
-    let (clean, noisy) = view_losses(crate::NoisyAnchor::Noisy);
-    assert!(noisy > clean + 0.1, "{noisy} vs {clean}");
+    // The paper's: a noised last point scored against the clean future costs more, in
+    // expectation: by 3 steps · 2 coordinates · ω² per agent (4.5 for these 3 agents at
+    // ω 0.5); a single draw's cross term with the clean error can have either sign, so the
+    // excess is averaged over 32 draws (its standard error there is ≈ 0.7).
+    let seeds = 0..32u64;
+    let excess = seeds
+        .clone()
+        .map(|seed| {
+            let (clean, noisy) = view_losses(crate::NoisyAnchor::Noisy, seed);
+            f64::from(noisy - clean)
+        })
+        .sum::<f64>()
+        / seeds.count() as f64;
+    assert!(
+        (1.5..7.5).contains(&excess),
+        "mean excess {excess}, expected ≈ 4.5"
+    );
     // The last point left clean: the noisy view predicts exactly what the clean one does.
-    let (clean, noisy) = view_losses(crate::NoisyAnchor::CleanLast);
+    let (clean, noisy) = view_losses(crate::NoisyAnchor::CleanLast, 5);
     assert_eq!(noisy, clean);
     // The target moved with the last point: the same error, up to float rounding.
-    let (clean, noisy) = view_losses(crate::NoisyAnchor::ShiftTarget);
+    let (clean, noisy) = view_losses(crate::NoisyAnchor::ShiftTarget, 5);
     assert!((noisy - clean).abs() < 1e-4 * clean, "{noisy} vs {clean}");
 }
 

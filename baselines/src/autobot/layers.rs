@@ -16,8 +16,8 @@ use burn::nn::transformer::{
     TransformerEncoderLayer,
 };
 use burn::prelude::*;
+use burn::tensor::TensorData;
 use burn::tensor::activation::{quiet_softmax, softmax};
-use burn::tensor::{Distribution, TensorData};
 use chacha20::ChaCha12Rng;
 use rand::{Rng, SeedableRng};
 
@@ -42,10 +42,7 @@ pub fn dropout<const D: usize>(drop: &Dropout, x: Tensor<D>) -> Tensor<D> {
     if !drop.training.is_enabled() || !device.is_autodiff() || drop.prob == 0.0 {
         return x;
     }
-    let seed = Tensor::<1>::random([3], Distribution::Default, &device)
-        .into_data()
-        .iter::<f32>()
-        .fold(0u64, |s, v| s.rotate_left(24) ^ u64::from(v.to_bits()));
+    let seed = sswnp::draw::device_seed(&device);
     let shape = x.shape();
     let mask = keep_mask(seed, shape.num_elements(), 1.0 - drop.prob);
     x * Tensor::<D>::from_data(TensorData::new(mask, shape), &device)

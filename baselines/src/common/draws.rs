@@ -4,7 +4,6 @@
 //! stream, GroupNet's numbers fixed in advance for the parity test).
 
 use burn::prelude::*;
-use burn::tensor::Distribution;
 
 /// A source of uniform `[0, 1)` and standard normal tensors.
 pub trait Draws {
@@ -14,15 +13,18 @@ pub trait Draws {
     fn normal<const D: usize>(&mut self, shape: [usize; D], device: &Device) -> Tensor<D>;
 }
 
-/// Burn's device RNG (`Tensor::random`): reproducible when the device was seeded.
+/// The device's seeded stream, through [`sswnp::draw`]: one draw of it keys a bulk parallel
+/// fill, so a seeded device is reproducible and a large mask (Graph-TERN's DropEdge) is drawn
+/// 3–4× faster than by `Tensor::random`'s per-element sampler (normals 2–2.6×; `cargo bench
+/// -p sswnp --bench draw`).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct DeviceDraws;
 
 impl Draws for DeviceDraws {
     fn uniform<const D: usize>(&mut self, shape: [usize; D], device: &Device) -> Tensor<D> {
-        Tensor::random(shape, Distribution::Uniform(0.0, 1.0), device)
+        sswnp::draw::uniform(shape, device)
     }
     fn normal<const D: usize>(&mut self, shape: [usize; D], device: &Device) -> Tensor<D> {
-        Tensor::random(shape, Distribution::Normal(0.0, 1.0), device)
+        sswnp::draw::standard_normal(shape, device)
     }
 }
