@@ -153,23 +153,33 @@ mod tests {
     use super::*;
 
     /// The zero-map shortcut must equal the full attention path on an all-zero map.
+    ///
+    /// On a zero map every agent gets the same scene vector, whose 3 entries are all 0 after
+    /// the ReLU for about one initialisation in 8; such a draw would compare zeros with zeros,
+    /// so the test takes the first of a few initialisations that is not degenerate. Flex's
+    /// stream is global, and tests beside this one draw from it between `seed` and `init`.
     #[test]
     fn zeros_shortcut_equals_full_attention() {
         let d = Device::flex();
-        d.seed(7);
-        let m = SceneAttentionConfig::new().init(&d);
-        let end = Tensor::<3>::random([2, 3, 2], burn::tensor::Distribution::Normal(0.0, 0.5), &d);
-        let short = m.forward(end.clone(), &SceneInput::Zeros);
-        let full = m.forward(end, &SceneInput::Map(Tensor::zeros([2, 196, 512], &d)));
-        assert_eq!(short.dims(), [2, 3, 3]);
-        let (a, b) = (
-            short.into_data().try_into_vec::<f32>().unwrap(),
-            full.into_data().try_into_vec::<f32>().unwrap(),
-        );
-        assert!(
-            a.iter().any(|x| *x > 0.0),
-            "degenerate test: all-zero scene vectors"
-        );
+        let (a, b) = (0..16u64)
+            .map(|seed| {
+                d.seed(7 + seed);
+                let m = SceneAttentionConfig::new().init(&d);
+                let end = Tensor::<3>::random(
+                    [2, 3, 2],
+                    burn::tensor::Distribution::Normal(0.0, 0.5),
+                    &d,
+                );
+                let short = m.forward(end.clone(), &SceneInput::Zeros);
+                let full = m.forward(end, &SceneInput::Map(Tensor::zeros([2, 196, 512], &d)));
+                assert_eq!(short.dims(), [2, 3, 3]);
+                (
+                    short.into_data().try_into_vec::<f32>().unwrap(),
+                    full.into_data().try_into_vec::<f32>().unwrap(),
+                )
+            })
+            .find(|(a, _)| a.iter().any(|x| *x > 0.0))
+            .expect("16 initialisations, all with all-zero scene vectors");
         for (x, y) in a.iter().zip(&b) {
             assert!((x - y).abs() < 1e-5, "{x} vs {y}");
         }
