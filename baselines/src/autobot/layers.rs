@@ -18,8 +18,6 @@ use burn::nn::transformer::{
 use burn::prelude::*;
 use burn::tensor::TensorData;
 use burn::tensor::activation::{quiet_softmax, softmax};
-use chacha20::ChaCha12Rng;
-use rand::{Rng, SeedableRng};
 
 pub use crate::common::linear::linear_rows;
 
@@ -51,23 +49,17 @@ pub fn dropout<const D: usize>(drop: &Dropout, x: Tensor<D>) -> Tensor<D> {
 /// `n` inverted-dropout factors (`1 / keep` with probability `keep`, else 0) from the ChaCha12
 /// stream of `StdRng::seed_from_u64(seed)`: element `i` is decided by the stream's word `i`.
 fn keep_mask(seed: u64, n: usize, keep: f64) -> Vec<f32> {
-    use rayon::prelude::*;
-    // Words per parallel chunk (a multiple of ChaCha's 16-word block).
-    const CHUNK: usize = 1 << 16;
-    // P(u32 < threshold) = keep, to 2^-32.
+    // P(u32 < threshold) = keep, to 2^-32: the full word, not `uniform_values`' 24 bits, so
+    // the masks of every AutoBot run trained before stay what they were.
     let threshold = (keep * 4_294_967_296.0) as u64;
     let scale = (1.0 / keep) as f32;
-    let mut mask = vec![0f32; n];
-    mask.par_chunks_mut(CHUNK).enumerate().for_each(|(k, out)| {
-        // Not `Clone`: each chunk seeds its own copy of the stream (a key setup, ~100 ns).
-        let mut rng = ChaCha12Rng::seed_from_u64(seed);
-        rng.set_word_pos((k * CHUNK) as u128);
-        // Word by word: `fill` on a `u32` slice goes through a 4-byte copy per word.
-        for m in out.iter_mut() {
-            *m = f32::from(u8::from(u64::from(rng.next_u32()) < threshold)) * scale;
-        }
-    });
-    mask
+    sswnp::draw::map_words(
+        seed,
+        n,
+        move |w| {
+            if u64::from(w) < threshold { scale } else { 0.0 }
+        },
+    )
 }
 
 /// The feed-forward block (`PositionWiseFeedForward::forward`) on the token view.
@@ -280,6 +272,7 @@ mod tests {
 
     use super::*;
     use crate::autobot::torch_encoder_stack;
+    use rand::SeedableRng;
 
     /// The chunked parallel mask is the one a single sequential fill of `StdRng` gives (the
     /// previous implementation), across chunk edges and for a length that is no multiple of
