@@ -11,10 +11,8 @@
 
 use burn::prelude::*;
 use burn::tensor::{Distribution, TensorData};
-use chacha20::rand_core::block::Generator;
-use chacha20::variants::Legacy;
-use chacha20::{ChaCha12Rng, ChaChaCore, R12};
-use rand::{RngExt, SeedableRng};
+use chacha20::ChaCha12Rng;
+use rand::{Rng, RngExt, SeedableRng};
 use rand_distr::StandardNormal;
 use rayon::prelude::*;
 
@@ -36,26 +34,16 @@ pub fn device_seed(device: &Device) -> u64 {
 }
 
 /// `f` of each of the first `n` words of the ChaCha12 stream of `StdRng::seed_from_u64(seed)`:
-/// element `i` is `f(word i)`, whatever the number of threads. The uniforms here and AutoBot's
-/// dropout masks (which compare the whole word, so that earlier runs keep their masks) are both
-/// this map.
-///
-/// Each chunk runs the generator's core from its block position, 64 words at a time. Timed
-/// against `next_u32` word by word (criterion, one process, session 32): the same, 4.08 against
-/// 4.15 ms for 2^21 mask factors; ChaCha itself and the writes are the cost.
+/// element `i` is `f(word i)`, whatever the number of threads (each chunk jumps to its word
+/// position). The uniforms here and AutoBot's dropout masks (which compare the whole word, so
+/// that earlier runs keep their masks) are both this map.
 pub fn map_words<F: Fn(u32) -> f32 + Sync>(seed: u64, n: usize, f: F) -> Vec<f32> {
     let mut v = vec![0f32; n];
     v.par_chunks_mut(CHUNK).enumerate().for_each(|(k, out)| {
-        // `ChaCha12Rng` is `BlockRng<ChaChaCore<R12, Legacy>>`, seeded the same way; its word
-        // `16·b` is the first word of block `b`.
-        let mut core = ChaChaCore::<R12, Legacy>::seed_from_u64(seed);
-        core.set_block_pos((k * CHUNK / 16) as u64);
-        let mut words = [0u32; 64];
-        for part in out.chunks_mut(words.len()) {
-            core.generate(&mut words);
-            for (x, &w) in part.iter_mut().zip(&words) {
-                *x = f(w);
-            }
+        let mut rng = ChaCha12Rng::seed_from_u64(seed);
+        rng.set_word_pos((k * CHUNK) as u128);
+        for x in out.iter_mut() {
+            *x = f(rng.next_u32());
         }
     });
     v
@@ -116,7 +104,6 @@ fn keyed<const D: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::Rng;
 
     fn moments(v: &[f32]) -> (f64, f64) {
         let n = v.len() as f64;
