@@ -26,11 +26,54 @@ const CHUNK: usize = 1 << 16;
 ///
 /// AutoBot's dropout masks have been keyed this way since they left `Dropout::forward`, so
 /// the fold must not change: their masks, and every AutoBot run, would.
+///
+/// Inside [`with_stream`] the seeds come from that call's own stream instead, and the device's
+/// is not read.
 pub fn device_seed(device: &Device) -> u64 {
+    if let Some(seed) = STREAM.with(|s| {
+        s.get().map(|(base, k)| {
+            s.set(Some((base, k + 1)));
+            splitmix64(base ^ splitmix64(k))
+        })
+    }) {
+        return seed;
+    }
     Tensor::<1>::random([3], Distribution::Default, device)
         .into_data()
         .iter::<f32>()
         .fold(0u64, |s, v| s.rotate_left(24) ^ u64::from(v.to_bits()))
+}
+
+thread_local! {
+    /// The stream of [`with_stream`] running on this thread: its seed and the draws taken.
+    static STREAM: std::cell::Cell<Option<(u64, u64)>> = const { std::cell::Cell::new(None) };
+}
+
+/// Runs `f` with every [`device_seed`] of this thread (and so every draw of this module)
+/// taken from a stream of its own, keyed by `seed`, in place of the device's global one.
+///
+/// Why: the device's stream is one per process, so two parts of a step that run at the same
+/// time on different threads would take its seeds in whatever order they get there. Under
+/// `with_stream` each part draws the same numbers however the threads interleave. Calls nest
+/// (the inner stream holds until it returns; the outer one then goes on where it was), which
+/// also covers Rayon running one part's closure on a thread that waits inside another's.
+pub fn with_stream<R>(seed: u64, f: impl FnOnce() -> R) -> R {
+    struct Restore(Option<(u64, u64)>);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            STREAM.with(|s| s.set(self.0));
+        }
+    }
+    let _restore = Restore(STREAM.with(|s| s.replace(Some((seed, 0)))));
+    f()
+}
+
+/// SplitMix64's output function: decorrelates the stream's counter from its seed.
+fn splitmix64(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
 }
 
 /// `f` of each of the first `n` words of the ChaCha12 stream of `StdRng::seed_from_u64(seed)`:
@@ -124,6 +167,41 @@ mod tests {
             .map(|_| (rng.next_u32() >> 8) as f32 / 16_777_216.0)
             .collect();
         assert_eq!(uniform_values(seed, n), want);
+    }
+
+    /// A stream fixes its seeds without reading the device's RNG (which moves on between the
+    /// two calls below, so a read would show), and a nested stream hands back to the outer one
+    /// where it was. Nothing here seeds the device: tests run in parallel on one process.
+    #[test]
+    fn a_stream_keys_the_draws_apart_from_the_device() {
+        let device = Device::flex();
+        let take = || {
+            with_stream(7, || {
+                let a = device_seed(&device);
+                let inner = with_stream(8, || [device_seed(&device), device_seed(&device)]);
+                let b = device_seed(&device);
+                (a, inner, b)
+            })
+        };
+        let (a, inner, b) = take();
+        let _ = Tensor::<1>::random([5], Distribution::Default, &device);
+        assert_eq!(
+            (a, inner, b),
+            take(),
+            "the device's stream leaked into the stream"
+        );
+        assert_ne!(a, b, "successive seeds of a stream must differ");
+        assert_ne!(inner[0], inner[1]);
+        assert_eq!(inner[0], with_stream(8, || device_seed(&device)));
+        assert_eq!(
+            b,
+            with_stream(7, || [device_seed(&device), device_seed(&device)])[1]
+        );
+        assert_ne!(
+            a,
+            with_stream(9, || device_seed(&device)),
+            "the seed must matter"
+        );
     }
 
     #[test]

@@ -173,6 +173,52 @@ impl SceneBatch {
         self.observed.agents.len()
     }
 
+    /// The scenes `[0, at)` and `[at, scenes)` as two batches, each padded only to its own
+    /// largest scene (what batching each part on its own gives). Both keep `step_index`;
+    /// neither has a `step_seed` (the step that splits a batch seeds it once).
+    ///
+    /// # Shapes
+    /// - each part: `past` `[part scenes, part agents, T_obs, 2]`, the others alike
+    ///
+    /// # Panics
+    /// If `at` is 0 or not below the scene count (a caller's bug).
+    pub fn split_at(&self, at: usize) -> (SceneBatch, SceneBatch) {
+        let n = self.scenes();
+        assert!(0 < at && at < n, "split_at({at}) of {n} scenes");
+        let part = |start: usize, len: usize| {
+            let agents = self.observed.agents[start..start + len].to_vec();
+            let a = agents.iter().copied().max().unwrap_or(0).max(1);
+            let o = &self.observed;
+            SceneBatch {
+                observed: Observed {
+                    past: o.past.clone().narrow(0, start, len).narrow(1, 0, a),
+                    past_mask: o.past_mask.clone().narrow(0, start, len).narrow(1, 0, a),
+                    agent_mask: o.agent_mask.clone().narrow(0, start, len).narrow(1, 0, a),
+                    agents,
+                    dt: o.dt,
+                },
+                target: Target {
+                    future: self
+                        .target
+                        .future
+                        .clone()
+                        .narrow(0, start, len)
+                        .narrow(1, 0, a),
+                    future_mask: self
+                        .target
+                        .future_mask
+                        .clone()
+                        .narrow(0, start, len)
+                        .narrow(1, 0, a),
+                },
+                meta: self.meta[start..start + len].to_vec(),
+                step_seed: None,
+                step_index: self.step_index,
+            }
+        };
+        (part(0, at), part(at, n - at))
+    }
+
     /// Moves all tensors to `device`.
     pub fn to_device(self, device: &Device) -> Self {
         Self {
@@ -263,5 +309,56 @@ impl SceneBatcher {
 impl Batcher<Scene, SceneBatch> for SceneBatcher {
     fn batch(&self, items: Vec<Scene>, device: &Device) -> SceneBatch {
         self.batch_scenes(&items, device)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scene(agents: usize, x0: f32) -> Scene {
+        let past = (0..agents * 3)
+            .map(|i| [x0 + i as f32, -(i as f32)])
+            .collect();
+        let future = (0..agents * 2)
+            .map(|i| [x0 - i as f32, 0.5 * i as f32])
+            .collect();
+        Scene::complete(3, 2, 0.4, past, future, SceneMeta::default())
+    }
+
+    /// Splitting a batch gives exactly the batches of its parts, padding included.
+    #[test]
+    fn split_at_is_batching_each_part_on_its_own() {
+        let device = Device::flex();
+        let scenes = vec![
+            scene(2, 0.0),
+            scene(5, 10.0),
+            scene(1, 20.0),
+            scene(3, 30.0),
+        ];
+        let batcher = SceneBatcher::default();
+        let mut whole = batcher.batch_scenes(&scenes, &device);
+        whole.step_index = Some((1, 2));
+        let (a, b) = whole.split_at(2);
+        for (part, want) in [(a, &scenes[..2]), (b, &scenes[2..])] {
+            let want = batcher.batch_scenes(want, &device);
+            assert_eq!(part.observed.agents, want.observed.agents);
+            assert_eq!(part.observed.past.dims(), want.observed.past.dims());
+            let same = |x: Tensor<4>, y: Tensor<4>| x.equal(y).all().into_scalar::<bool>();
+            assert!(same(part.observed.past, want.observed.past));
+            assert!(same(part.target.future, want.target.future));
+            let same3 = |x: Tensor<3>, y: Tensor<3>| x.equal(y).all().into_scalar::<bool>();
+            assert!(same3(part.observed.past_mask, want.observed.past_mask));
+            assert!(same3(part.target.future_mask, want.target.future_mask));
+            assert!(
+                part.observed
+                    .agent_mask
+                    .equal(want.observed.agent_mask)
+                    .all()
+                    .into_scalar::<bool>()
+            );
+            assert_eq!(part.step_index, Some((1, 2)));
+            assert_eq!(part.step_seed, None);
+        }
     }
 }

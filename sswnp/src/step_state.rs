@@ -24,6 +24,9 @@ pub(crate) struct StepState {
     pub valid_k: usize,
     /// Global gradient-norm clipping applied by the training step (none: off).
     pub clip_global_norm: Option<f32>,
+    /// Back-propagates the two halves of each batch at the same time (only for a loss that
+    /// sums over scenes; see `TrainConfig::concurrent_halves`).
+    pub concurrent_halves: bool,
     /// Checks every training step for non-finite values (none: unchecked).
     pub guard: Option<Arc<NonFiniteGuard>>,
 }
@@ -32,6 +35,15 @@ impl<P: Predictor> Sswnp<P> {
     /// The module with the training side's settings replaced.
     pub(crate) fn with_step_state(mut self, step: StepState) -> Self {
         self.step = step;
+        self
+    }
+
+    /// The module whose [`TrainStep`](burn::train::TrainStep) back-propagates the two halves
+    /// of each batch at the same time when `on` (what `TrainingConfig::concurrent_halves`
+    /// sets in `train::fit`; this is for a training loop of one's own). Only a loss that sums
+    /// over scenes is split; any other model's step ignores it.
+    pub fn with_concurrent_halves(mut self, on: bool) -> Self {
+        self.step.concurrent_halves = on;
         self
     }
 

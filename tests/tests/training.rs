@@ -238,3 +238,33 @@ fn a_nan_step_stops_training_with_its_place_or_is_skipped_and_counted() {
     .unwrap();
     assert_eq!(saved.skipped_steps, 2);
 }
+
+/// Halves of a mean are not the batch's mean: `concurrent_halves` on a model that averages
+/// (the GRU reference predictor) is refused before anything is written, naming the field.
+#[test]
+fn concurrent_halves_are_refused_for_a_model_that_averages() {
+    let tmp = tempfile::tempdir().unwrap();
+    let device = Device::flex();
+    let ad = device.clone().autodiff();
+    let p = GruPredictorConfig::new()
+        .with_hidden(8)
+        .with_decoder_hidden(8)
+        .init(&ad);
+    let model = SswnpConfig::baseline().init(p, 8, &ad).unwrap();
+    let dir = tmp.path().join("run");
+    let opts = FitOptions {
+        dir: dir.clone(),
+        resume: false,
+        renderer: None,
+    };
+    let cfg = TrainingConfig {
+        concurrent_halves: true,
+        ..config(1)
+    };
+    let err = match fit(model, data(8, 1), data(4, 2), &cfg, opts, &device) {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("a mean-reduced model trained in halves"),
+    };
+    assert!(err.contains("concurrent_halves"), "{err}");
+    assert!(!dir.exists(), "the refused run wrote {}", dir.display());
+}

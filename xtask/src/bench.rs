@@ -213,6 +213,9 @@ pub struct GraphTernProbe {
     pub rss_before_mib: f64,
     /// VmHWM after the last step (MiB).
     pub rss_peak_mib: f64,
+    /// Whether each pass's two halves were back-propagated at the same time.
+    #[serde(default)]
+    pub concurrent_halves: bool,
     /// How the windows were dealt to the passes: `shuffled` (a seeded permutation, as training's
     /// shuffled batches) or `consecutive` (the evenly drawn order, before session 20).
     #[serde(default = "consecutive")]
@@ -286,6 +289,7 @@ pub fn graph_tern_probe(
     steps: usize,
     passes: usize,
     order: PassOrder,
+    concurrent_halves: bool,
     device: Option<&str>,
 ) -> Result<()> {
     use burn::optim::GradientsAccumulator;
@@ -324,7 +328,9 @@ pub fn graph_tern_probe(
         "B+SSWNP" => SswnpConfig::new(0.01, 0.1),
         other => bail!("unknown variant {other} (B, B+SSWNP)"),
     };
-    let mut model = cfg.init(GraphTernConfig::new().init(&ad), 8, &ad)?;
+    let mut model = cfg
+        .init(GraphTernConfig::new().init(&ad), 8, &ad)?
+        .with_concurrent_halves(concurrent_halves);
     let mut opt = SgdConfig::new().init();
     let before = vm_hwm_mib();
     let mut step_ms = Vec::new();
@@ -360,6 +366,7 @@ pub fn graph_tern_probe(
         rss_peak_mib: vm_hwm_mib(),
         order: order.name().into(),
         size_groups: mean_distinct(&sizes),
+        concurrent_halves,
     };
     println!("{}", serde_json::to_string(&probe)?);
     Ok(())
@@ -721,6 +728,7 @@ mod tests {
             step_cpu_ms: vec![2.0 * ms],
             rss_before_mib: 1.0,
             rss_peak_mib: peak,
+            concurrent_halves: false,
             order: "shuffled".into(),
             size_groups: 2.0,
         };

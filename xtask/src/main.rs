@@ -101,6 +101,10 @@ enum Command {
         passes: usize,
         #[arg(long, value_enum, default_value = "shuffled")]
         order: bench::PassOrder,
+        /// Back-propagate each pass's two halves at the same time (`concurrent_halves`): each
+        /// pass then holds twice the windows, so `--passes 4` is `--passes 8`'s 16-window groups.
+        #[arg(long)]
+        concurrent_halves: bool,
         #[arg(long, env = "SSWNP_DATA_DIR", default_value = "data")]
         data_dir: PathBuf,
         #[arg(long)]
@@ -192,6 +196,7 @@ fn main() -> Result<()> {
             steps,
             passes,
             order,
+            concurrent_halves,
             data_dir,
             device,
         } => bench::graph_tern_probe(
@@ -202,6 +207,7 @@ fn main() -> Result<()> {
             steps,
             passes,
             order,
+            concurrent_halves,
             device.as_deref(),
         ),
         Command::BenchMemory { backend, variant } => bench::memory_probe(&backend, &variant),

@@ -201,6 +201,13 @@ pub struct TrainingConfig {
     /// What a step with a NaN or infinite loss term or gradient does: stop the run (default)
     /// or skip the step and count it.
     pub non_finite: NonFinitePolicy,
+    /// Back-propagate the two halves of each batch at the same time, each on its own copy of
+    /// the model's graph and its own random stream (default off). The same gradients as one
+    /// pass over the batch, up to float rounding, but other random draws than with it off;
+    /// only for a model whose loss sums over scenes ([`crate::LossReduction::SumOverScenes`]).
+    /// Faster where a step's operations are too small to keep every core busy (Graph-TERN:
+    /// `results/benches/ports-vs-originals.md`); peak memory grows by one more pass's graph.
+    pub concurrent_halves: bool,
 }
 
 impl Default for TrainingConfig {
@@ -225,6 +232,7 @@ impl Default for TrainingConfig {
             shuffle: true,
             seed: 42,
             non_finite: NonFinitePolicy::Stop,
+            concurrent_halves: false,
         }
     }
 }
@@ -305,6 +313,7 @@ impl TrainingConfig {
             shuffle,
             seed,
             non_finite: NonFinitePolicy::Stop,
+            concurrent_halves: false,
         }
     }
 
@@ -526,6 +535,15 @@ pub fn fit<P: Predictor>(
     device: &Device,
 ) -> Result<(Sswnp<P>, FitReport), TrainError> {
     cfg.validate()?;
+    if cfg.concurrent_halves
+        && model.predictor.loss_reduction() != crate::LossReduction::SumOverScenes
+    {
+        // Halves of a mean are not the batch's mean: the gradients would not add up.
+        return Err(TrainError::Config {
+            field: "concurrent_halves",
+            reason: "needs a model whose loss sums over scenes (LossReduction::SumOverScenes); this one averages".into(),
+        });
+    }
     if train.is_empty() {
         return Err(TrainError::EmptySplit("train"));
     }
@@ -572,6 +590,7 @@ pub fn fit<P: Predictor>(
     let model = model.with_step_state(StepState {
         valid_k: cfg.valid_k,
         clip_global_norm: cfg.grad_clip_global_norm,
+        concurrent_halves: cfg.concurrent_halves,
         guard: Some(guard.clone()),
     });
     // `to_device` would give an intermediary module that cannot be optimised: fork instead,

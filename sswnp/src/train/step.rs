@@ -6,7 +6,7 @@ use burn::train::{InferenceStep, TrainOutput, TrainStep};
 
 use super::output::SswnpOutput;
 use crate::metrics::{MinReduction, min_displacement};
-use crate::predictor::Predictor;
+use crate::predictor::{LossReduction, Predictor};
 use crate::scene::SceneBatch;
 use crate::step_state::{MAX_NAMED_PARAMETERS, NonFiniteEvent, NonFiniteTerm};
 use crate::wrapper::{LossPart, Sswnp};
@@ -25,27 +25,20 @@ impl<P: Predictor> TrainStep for Sswnp<P> {
         let (epoch, step) = batch.step_index.unwrap_or((0, 0));
         let lambda = self.settings().lambda;
         let per_view = self.settings().per_view();
-        let mut acc = GradientsAccumulator::<Self>::new();
-        let mut bad: Option<NonFiniteTerm> = None;
-        // Detached values of the parts' terms, for the logged losses.
-        let (mut clean, mut noisy, mut ss) = (None, None, Vec::new());
-        self.train_by_view(batch, |part| {
-            let total = part.total(lambda, per_view);
-            if self.step_state().guard.is_some() {
-                bad = first_non_finite_part(&part, &total);
-                if bad.is_some() {
-                    // No backward pass through a NaN: the step's update is empty.
-                    return false;
-                }
-            }
-            let detached = |t: &Option<Tensor<1>>| t.as_ref().map(|t| t.clone().detach());
-            clean = clean.take().or_else(|| detached(&part.clean));
-            noisy = noisy.take().or_else(|| detached(&part.noisy));
-            ss.extend(detached(&part.ss));
-            acc.accumulate(self, GradientsParams::from_grads(total.backward(), self));
-            true
-        });
-        let grads = acc.grads();
+        let halves = self.step_state().concurrent_halves
+            && self.predictor.loss_reduction() == LossReduction::SumOverScenes
+            && scenes >= 2;
+        let Backward {
+            grads,
+            bad,
+            clean,
+            noisy,
+            ss,
+        } = if halves {
+            self.backward_in_halves(batch)
+        } else {
+            self.backward_parts(batch)
+        };
         let grad_norm = (!grads.is_empty()).then(|| max_parameter_norm(self, &grads));
         let bad = bad.map(|term| (term, Vec::new())).or_else(|| {
             self.step_state()
@@ -100,6 +93,108 @@ impl<P: Predictor> TrainStep for Sswnp<P> {
             scenes,
         };
         TrainOutput { grads, item }
+    }
+}
+
+/// What the backward passes of one batch (or of each half of it) leave: the summed gradients
+/// and the detached terms for the logged losses.
+struct Backward {
+    grads: GradientsParams,
+    /// The first non-finite term met; no backward pass ran through it.
+    bad: Option<NonFiniteTerm>,
+    clean: Option<Tensor<1>>,
+    noisy: Option<Tensor<1>>,
+    ss: Vec<Tensor<1>>,
+}
+
+impl<P: Predictor> Sswnp<P> {
+    /// Back-propagates `L_total` of `batch` part by part ([`Sswnp::train_by_view`]).
+    fn backward_parts(&self, batch: SceneBatch) -> Backward {
+        let (lambda, per_view) = (self.settings().lambda, self.settings().per_view());
+        let mut acc = GradientsAccumulator::<Self>::new();
+        let mut bad: Option<NonFiniteTerm> = None;
+        let (mut clean, mut noisy, mut ss) = (None, None, Vec::new());
+        self.train_by_view(batch, |part| {
+            let total = part.total(lambda, per_view);
+            if self.step_state().guard.is_some() {
+                bad = first_non_finite_part(&part, &total);
+                if bad.is_some() {
+                    // No backward pass through a NaN: the step's update is empty.
+                    return false;
+                }
+            }
+            let detached = |t: &Option<Tensor<1>>| t.as_ref().map(|t| t.clone().detach());
+            clean = clean.take().or_else(|| detached(&part.clean));
+            noisy = noisy.take().or_else(|| detached(&part.noisy));
+            ss.extend(detached(&part.ss));
+            acc.accumulate(self, GradientsParams::from_grads(total.backward(), self));
+            true
+        });
+        Backward {
+            grads: acc.grads(),
+            bad,
+            clean,
+            noisy,
+            ss,
+        }
+    }
+
+    /// [`Self::backward_parts`] of the batch's two halves at the same time, on Rayon's pool,
+    /// each on its own fork of the module (its own autodiff graph) and drawing from its own
+    /// stream ([`crate::draw::with_stream`], keyed by two seeds taken in order from the
+    /// device's stream), so the numbers do not depend on how the threads interleave.
+    ///
+    /// Why: a step of a model with many small operations (Graph-TERN's) keeps one core busy
+    /// and the other waiting much of the time; two independent halves fill both. Exact for a
+    /// loss that sums over scenes (the gradients and logged losses of the halves add up to the
+    /// batch's), which is the only case the step uses it for.
+    fn backward_in_halves(&self, batch: SceneBatch) -> Backward {
+        let device = batch.observed.past.device();
+        let (first, second) = batch.split_at(batch.scenes().div_ceil(2));
+        let seeds = [
+            crate::draw::device_seed(&device),
+            crate::draw::device_seed(&device),
+        ];
+        // Moved into the closures (a predictor need not be `Sync`); the fork keeps the
+        // parameter ids, so both halves' gradients land on this module's parameters.
+        let (this, other) = (self.clone(), self.clone().fork(&device));
+        let (a, b) = rayon::join(
+            move || crate::draw::with_stream(seeds[0], || this.backward_parts(first)),
+            move || crate::draw::with_stream(seeds[1], || other.backward_parts(second)),
+        );
+        let mut acc = GradientsAccumulator::<Self>::new();
+        acc.accumulate(self, a.grads);
+        acc.accumulate(self, b.grads);
+        let add = |x: Option<Tensor<1>>, y: Option<Tensor<1>>| match (x, y) {
+            (Some(x), Some(y)) => Some(x + y),
+            (x, y) => x.or(y),
+        };
+        let ss = match (
+            a.ss.into_iter().reduce(|p, q| p + q),
+            b.ss.into_iter().reduce(|p, q| p + q),
+        ) {
+            (Some(x), Some(y)) => vec![x + y],
+            (x, y) => x.or(y).into_iter().collect(),
+        };
+        let bad = a.bad.or(b.bad);
+        if bad.is_some() {
+            // A non-finite half empties the step's update and logs as NaN, as a non-finite
+            // part does.
+            return Backward {
+                grads: GradientsParams::new(),
+                bad,
+                clean: None,
+                noisy: None,
+                ss: Vec::new(),
+            };
+        }
+        Backward {
+            grads: acc.grads(),
+            bad,
+            clean: add(a.clean, b.clean),
+            noisy: add(a.noisy, b.noisy),
+            ss,
+        }
     }
 }
 
@@ -305,5 +400,169 @@ mod tests {
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         let got = max_parameter_norm(&model, &grads).into_scalar::<f32>();
         assert!((got - 18f32.sqrt()).abs() < 1e-5, "{got}");
+    }
+
+    /// A linear model whose loss sums over scenes, with (optionally) a term drawn through
+    /// [`crate::draw`], so that the halves' streams show in its gradients.
+    #[derive(Module, Debug)]
+    struct Summed {
+        enc: Linear,
+        #[module(skip)]
+        draws: bool,
+    }
+
+    #[derive(Clone)]
+    struct SummedF(Tensor<3>);
+
+    impl Predictor for Summed {
+        type Features = SummedF;
+        fn feature_dim(&self) -> usize {
+            6
+        }
+        fn encode(&self, o: &crate::Observed) -> SummedF {
+            let [s, a, t, _] = o.dims();
+            SummedF(self.enc.forward(o.past.clone().reshape([s, a, t * 2])))
+        }
+        fn agent_features(&self, f: &SummedF) -> Tensor<3> {
+            f.0.clone()
+        }
+        fn decode(&self, f: &SummedF, k: usize) -> Tensor<5> {
+            let [s, a, _] = f.0.dims();
+            f.0.clone().reshape([s, a, 1, 3, 2]).repeat_dim(2, k)
+        }
+        fn loss(&self, f: &SummedF, t: &crate::Target) -> Tensor<1> {
+            let [s, a, _] = f.0.dims();
+            // Padding agents are masked out, so the loss does not depend on the pad width.
+            let mask = t.future_mask.clone().unsqueeze_dim::<4>(3);
+            let pred = f.0.clone().reshape([s, a, 3, 2]) * mask.clone();
+            let mut loss = (pred.clone() - t.future.clone() * mask.clone())
+                .square()
+                .sum();
+            if self.draws {
+                let eps = crate::draw::standard_normal([s, a, 3, 2], &pred.device());
+                loss = loss + (pred * eps).sum().mul_scalar(0.1);
+            }
+            loss
+        }
+        fn loss_reduction(&self) -> LossReduction {
+            LossReduction::SumOverScenes
+        }
+    }
+
+    fn summed_scenes() -> Vec<crate::Scene> {
+        (0..5)
+            .map(|k| {
+                let agents = 1 + k % 3;
+                let past = (0..agents * 4)
+                    .map(|i| [k as f32 + 0.3 * i as f32, 0.1 * i as f32])
+                    .collect();
+                let future = (0..agents * 3)
+                    .map(|i| [k as f32 - 0.2 * i as f32, 0.4 * i as f32])
+                    .collect();
+                crate::Scene::complete(4, 3, 0.4, past, future, Default::default())
+            })
+            .collect()
+    }
+
+    fn summed(draws: bool, halves: bool, device: &Device) -> Sswnp<Summed> {
+        let p = Summed {
+            enc: LinearConfig::new(8, 6).init(device),
+            draws,
+        };
+        crate::SswnpConfig::new(0.05, 0.1)
+            .init(p, 4, device)
+            .unwrap()
+            .with_step_state(crate::step_state::StepState {
+                concurrent_halves: halves,
+                ..Default::default()
+            })
+    }
+
+    fn flat(model: &Sswnp<Summed>, g: &GradientsParams) -> Vec<f32> {
+        let mut v = Vec::new();
+        for id in [model.predictor.enc.weight.id] {
+            v.extend(
+                g.get::<2>(id)
+                    .unwrap()
+                    .into_data()
+                    .try_to_vec::<f32>()
+                    .unwrap(),
+            );
+        }
+        let bias = model.predictor.enc.bias.as_ref().unwrap().id;
+        v.extend(
+            g.get::<1>(bias)
+                .unwrap()
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap(),
+        );
+        v
+    }
+
+    fn close(a: &[f32], b: &[f32]) {
+        assert_eq!(a.len(), b.len());
+        let scale = b.iter().fold(0f32, |m, x| m.max(x.abs())).max(1e-12);
+        let diff = a.iter().zip(b).fold(0f32, |m, (x, y)| m.max((x - y).abs()));
+        assert!(diff <= 1e-5 * scale, "max diff {diff} of scale {scale}");
+    }
+
+    /// With nothing random in the step (the baseline of a model that draws nothing), the two
+    /// halves give one pass's gradients and loss over the whole batch, to float rounding.
+    #[test]
+    fn the_halves_give_the_whole_batchs_gradients() {
+        let device = Device::flex().autodiff();
+        let whole = summed(false, false, &device);
+        let baseline = |m: Sswnp<Summed>| {
+            crate::SswnpConfig::baseline()
+                .init(m.predictor, 4, &device)
+                .unwrap()
+        };
+        let one = baseline(whole.clone());
+        let two = baseline(whole).with_step_state(crate::step_state::StepState {
+            concurrent_halves: true,
+            ..Default::default()
+        });
+        let batch = crate::SceneBatcher::default().batch_scenes(&summed_scenes(), &device);
+        let a = TrainStep::step(&one, batch.clone());
+        let b = TrainStep::step(&two, batch);
+        close(&flat(&two, &b.grads), &flat(&one, &a.grads));
+        let (la, lb) = (
+            a.item.loss.into_scalar::<f32>(),
+            b.item.loss.into_scalar::<f32>(),
+        );
+        assert!((la - lb).abs() <= 1e-5 * la.abs(), "{la} vs {lb}");
+    }
+
+    /// With draws (SSWNP's noise and the model's own), each half draws from its own stream,
+    /// keyed by the next two seeds of the stream the step runs in: the step is the sum of the
+    /// two halves' own steps under those seeds, and repeats exactly.
+    #[test]
+    fn each_half_draws_from_its_own_stream() {
+        let device = Device::flex().autodiff();
+        let two = summed(true, true, &device);
+        let one = two.clone().with_step_state(Default::default());
+        let batch = crate::SceneBatcher::default().batch_scenes(&summed_scenes(), &device);
+        let run = || crate::draw::with_stream(11, || TrainStep::step(&two, batch.clone()));
+        let (x, y) = (run(), run());
+        let gx = flat(&two, &x.grads);
+        assert_eq!(gx, flat(&two, &y.grads), "the step must repeat exactly");
+        let seeds = crate::draw::with_stream(11, || {
+            [
+                crate::draw::device_seed(&device),
+                crate::draw::device_seed(&device),
+            ]
+        });
+        let (first, second) = batch.split_at(3);
+        let ga = crate::draw::with_stream(seeds[0], || TrainStep::step(&one, first));
+        let gb = crate::draw::with_stream(seeds[1], || TrainStep::step(&one, second));
+        let want: Vec<f32> = flat(&one, &ga.grads)
+            .iter()
+            .zip(flat(&one, &gb.grads))
+            .map(|(p, q)| p + q)
+            .collect();
+        close(&gx, &want);
+        let other = crate::draw::with_stream(12, || TrainStep::step(&two, batch.clone()));
+        assert_ne!(flat(&two, &other.grads), gx, "the stream must matter");
     }
 }

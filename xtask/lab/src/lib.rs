@@ -42,3 +42,12 @@ pub mod weights;
 #[cfg(test)]
 #[path = "../../src/models/mod.rs"]
 pub(crate) mod testing;
+
+/// Flex's RNG is one per process and evaluation seeds it per batch: a test that trains or
+/// evaluates holds this lock, so that another test running in parallel cannot take numbers
+/// between a seed and its draws (two evaluations of one model then agree exactly).
+#[cfg(test)]
+pub(crate) fn device_rng_lock() -> std::sync::MutexGuard<'static, ()> {
+    static RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    RNG.lock().unwrap_or_else(|e| e.into_inner())
+}

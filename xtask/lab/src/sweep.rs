@@ -353,6 +353,7 @@ mod tests {
 
     #[test]
     fn only_the_selected_point_and_the_baseline_show_test_numbers() {
+        let _rng = crate::device_rng_lock();
         // The point with the lowest test error (ω 0.2) is not the validation's choice (ω 0.01):
         // its test number must not be printed, or a reader could choose on test.
         let rows = vec![

@@ -817,6 +817,7 @@ mod run_dir_tests {
 
     #[test]
     fn a_run_directory_is_evaluated_once_and_drawn_clean_and_noisy() {
+        let _rng = crate::device_rng_lock();
         let device = burn::prelude::Device::flex();
         let dir = tempfile::tempdir().unwrap();
         let tmp = dir.path().to_path_buf();

@@ -363,6 +363,7 @@ mod tests {
 
     #[test]
     fn a_diverged_run_is_skipped_unless_retried() {
+        let _rng = crate::device_rng_lock();
         let Some(data_dir) = std::env::var_os("SSWNP_DATA_DIR").map(PathBuf::from) else {
             eprintln!("SSWNP_DATA_DIR not set: skipping (needs the ETH-UCY files)");
             return;

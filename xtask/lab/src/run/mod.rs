@@ -192,6 +192,7 @@ pub(crate) mod test_runs {
     /// error naming the file and the epochs kept.
     #[test]
     fn a_run_is_evaluated_at_a_kept_epoch_and_refused_at_another() {
+        let _rng = crate::device_rng_lock();
         let (device, _tmp, run, summary) = two_epoch_run();
         let args = |source| EvalArgs {
             source,
@@ -228,6 +229,7 @@ pub(crate) mod test_runs {
     /// other-rule test numbers are that model's.
     #[test]
     fn both_selection_rules_are_kept_and_each_picks_its_curves_minimum() {
+        let _rng = crate::device_rng_lock();
         let device = Device::flex();
         let tmp = tempfile::tempdir().unwrap();
         let run = tmp.path().join("run");
@@ -328,6 +330,7 @@ pub(crate) mod test_runs {
     /// Each epoch leaves a line in `epoch-times.csv`, and the summary's epoch time is their mean.
     #[test]
     fn epochs_are_timed_into_the_run_directory() {
+        let _rng = crate::device_rng_lock();
         let (_, _tmp, run, summary) = two_epoch_run();
         let times = read_epoch_times(&run);
         assert_eq!(times.iter().map(|t| t.epoch).collect::<Vec<_>>(), [1, 2]);
@@ -348,6 +351,7 @@ pub(crate) mod test_runs {
     /// error naming the directory, and the first run's files are left as they were.
     #[test]
     fn a_run_directory_is_trained_by_one_process_at_a_time() {
+        let _rng = crate::device_rng_lock();
         let device = Device::flex();
         let tmp = tempfile::tempdir().unwrap();
         let run = tmp.path().join("run");
@@ -374,6 +378,7 @@ pub(crate) mod test_runs {
     /// A run directory with results of one config is never trained over with another.
     #[test]
     fn a_run_of_another_config_is_not_overwritten() {
+        let _rng = crate::device_rng_lock();
         let device = Device::flex();
         let tmp = tempfile::tempdir().unwrap();
         let run = tmp.path().join("run");
@@ -409,6 +414,7 @@ pub(crate) mod test_runs {
 
     #[test]
     fn the_decode_protocol_scores_collisions_and_matches_the_generic_numbers() {
+        let _rng = crate::device_rng_lock();
         let device = Device::flex();
         let tmp = tempfile::tempdir().unwrap();
         let run = tmp.path().join("run");
