@@ -565,4 +565,31 @@ mod tests {
         let other = crate::draw::with_stream(12, || TrainStep::step(&two, batch.clone()));
         assert_ne!(flat(&two, &other.grads), gx, "the stream must matter");
     }
+
+    /// A non-finite loss in one half empties the whole step's update and logs the step as NaN,
+    /// as a non-finite part of a sequential step does.
+    #[test]
+    fn a_non_finite_half_empties_the_steps_update() {
+        use crate::step_state::{NonFiniteGuard, NonFinitePolicy};
+        let device = Device::flex().autodiff();
+        let guard = std::sync::Arc::new(NonFiniteGuard::new(
+            NonFinitePolicy::Skip,
+            burn::train::Interrupter::new(),
+        ));
+        let model = summed(false, true, &device).with_step_state(crate::step_state::StepState {
+            concurrent_halves: true,
+            guard: Some(guard),
+            ..Default::default()
+        });
+        let mut scenes = summed_scenes();
+        // The last scene falls in the second half.
+        scenes[4].future[0] = [f32::NAN, 0.0];
+        let batch = crate::SceneBatcher::default().batch_scenes(&scenes, &device);
+        let out = TrainStep::step(&model, batch);
+        assert!(out.grads.is_empty(), "a NaN half must not update the model");
+        assert!(out.item.loss.into_scalar::<f32>().is_nan());
+        // Without the NaN the same step does update.
+        let batch = crate::SceneBatcher::default().batch_scenes(&summed_scenes(), &device);
+        assert!(!TrainStep::step(&model, batch).grads.is_empty());
+    }
 }
