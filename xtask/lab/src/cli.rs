@@ -263,6 +263,12 @@ pub struct ReproduceCmd {
     /// is 8 passes of 16 windows). `--passes 1`: one 128-window pass, the older default.
     #[arg(long)]
     passes: Option<usize>,
+    /// Back-propagate the two halves of each pass at the same time, each on its own copy of
+    /// the graph and random stream (graph-tern; `--passes 4 --concurrent-halves` keeps its
+    /// 16-window groups): 1.5× faster on 2 cores, ~40 % more memory, other random draws, so its
+    /// runs get their own folder.
+    #[arg(long)]
+    concurrent_halves: bool,
     /// Selection rule of training (best.bpk and early stopping): `loss` (the originals') or
     /// `min-ade` (validation minADE@20, which also turns the metric on). Both rules' models
     /// are kept and tested whenever the metric is on.
@@ -514,6 +520,7 @@ pub fn run<R: Registry>(command: Command) -> Result<()> {
                     skip_non_finite: r.skip_non_finite,
                     grad_clip_norm: r.grad_clip_norm,
                     passes: r.passes,
+                    concurrent_halves: r.concurrent_halves,
                     selection: r.selection,
                     max_windows: r
                         .max_windows

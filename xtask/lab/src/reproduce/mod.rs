@@ -305,6 +305,42 @@ mod tests {
         assert!(format!("{e:#}").contains("mean"), "{e:#}");
     }
 
+    /// `--concurrent-halves` turns the step's halves on for a summed loss, in a folder of its
+    /// own (its draws differ), and is refused for a mean.
+    #[test]
+    fn concurrent_halves_name_their_folder_and_need_a_summed_loss() {
+        let halves = Profile {
+            epochs: Some(32),
+            passes: Some(4),
+            concurrent_halves: true,
+            ..Default::default()
+        };
+        assert_eq!(halves.tag(), "e32-pass4-halves");
+        let e =
+            experiment::<ModelSpec>(target("eth").unwrap(), "graph-tern", "eth", "B", 0, &halves)
+                .unwrap();
+        let c = e.training();
+        assert_eq!(
+            (c.batch_size, c.grad_accumulation, c.concurrent_halves),
+            (32, 4, true)
+        );
+        let plain = Profile {
+            epochs: Some(32),
+            ..Default::default()
+        };
+        let e =
+            experiment::<ModelSpec>(target("eth").unwrap(), "graph-tern", "eth", "B", 0, &plain)
+                .unwrap();
+        assert!(!e.training().concurrent_halves);
+        let gru = Profile {
+            concurrent_halves: true,
+            ..Default::default()
+        };
+        let e = experiment::<ModelSpec>(target("eth-gru").unwrap(), "gru", "eth", "B", 0, &gru)
+            .unwrap_err();
+        assert!(format!("{e:#}").contains("--concurrent-halves"), "{e:#}");
+    }
+
     #[test]
     fn a_window_capped_profile_caps_every_part_and_names_its_own_tables() {
         let t = target("nba").unwrap();

@@ -25,6 +25,9 @@ pub struct Profile {
     /// (`batch_size × grad_accumulation`) in that many batches whose gradients are summed, the
     /// same step for a model whose loss sums over scenes, with less memory per pass.
     pub passes: Option<usize>,
+    /// Back-propagate each pass's two halves at the same time (`concurrent_halves`; models
+    /// whose loss sums over scenes): other random draws than without it, so its own folder.
+    pub concurrent_halves: bool,
     /// Selection rule of training (None: the model's own, the lowest validation loss); set,
     /// the validation minADE@K is on (K = 20 where the schedule had none), so both rules'
     /// models are kept.
@@ -70,6 +73,12 @@ impl Profile {
                 t.push('-');
             }
             t += &format!("pass{n}");
+        }
+        if self.concurrent_halves {
+            if !t.is_empty() {
+                t.push('-');
+            }
+            t += "halves";
         }
         if let Some(sel) = self.selection {
             if !t.is_empty() {
@@ -224,6 +233,16 @@ pub fn experiment<R: Registry>(
         }
         training.batch_size = step / n;
         training.grad_accumulation = n;
+    }
+    if p.concurrent_halves {
+        if !exp.model.sums_over_scenes()? {
+            bail!(
+                "--concurrent-halves: {model}'s loss is a mean over the batch, so the halves' \
+                 gradients would not add up to the batch's; only models whose loss sums over \
+                 scenes (graph-tern) take it"
+            );
+        }
+        training.concurrent_halves = true;
     }
     exp.training = Some(training);
     Ok(exp)

@@ -536,6 +536,9 @@ pub(super) fn profile_flags(p: &Profile) -> String {
     if let Some(n) = p.passes {
         s += &format!(" --passes {n}");
     }
+    if p.concurrent_halves {
+        s += " --concurrent-halves";
+    }
     if let Some(r) = p.repeats {
         s += &format!(" --repeats {r}");
     }
