@@ -185,31 +185,25 @@ impl SceneBatch {
     pub fn split_at(&self, at: usize) -> (SceneBatch, SceneBatch) {
         let n = self.scenes();
         assert!(0 < at && at < n, "split_at({at}) of {n} scenes");
+        // The part's scenes, and of their agents only as many as its largest scene has.
+        fn cut<const D: usize>(t: &Tensor<D>, start: usize, len: usize, a: usize) -> Tensor<D> {
+            t.clone().narrow(0, start, len).narrow(1, 0, a)
+        }
         let part = |start: usize, len: usize| {
             let agents = self.observed.agents[start..start + len].to_vec();
             let a = agents.iter().copied().max().unwrap_or(0).max(1);
             let o = &self.observed;
             SceneBatch {
                 observed: Observed {
-                    past: o.past.clone().narrow(0, start, len).narrow(1, 0, a),
-                    past_mask: o.past_mask.clone().narrow(0, start, len).narrow(1, 0, a),
-                    agent_mask: o.agent_mask.clone().narrow(0, start, len).narrow(1, 0, a),
+                    past: cut(&o.past, start, len, a),
+                    past_mask: cut(&o.past_mask, start, len, a),
+                    agent_mask: cut(&o.agent_mask, start, len, a),
                     agents,
                     dt: o.dt,
                 },
                 target: Target {
-                    future: self
-                        .target
-                        .future
-                        .clone()
-                        .narrow(0, start, len)
-                        .narrow(1, 0, a),
-                    future_mask: self
-                        .target
-                        .future_mask
-                        .clone()
-                        .narrow(0, start, len)
-                        .narrow(1, 0, a),
+                    future: cut(&self.target.future, start, len, a),
+                    future_mask: cut(&self.target.future_mask, start, len, a),
                 },
                 meta: self.meta[start..start + len].to_vec(),
                 step_seed: None,

@@ -479,25 +479,13 @@ mod tests {
     }
 
     fn flat(model: &Sswnp<Summed>, g: &GradientsParams) -> Vec<f32> {
-        let mut v = Vec::new();
-        for id in [model.predictor.enc.weight.id] {
-            v.extend(
-                g.get::<2>(id)
-                    .unwrap()
-                    .into_data()
-                    .try_to_vec::<f32>()
-                    .unwrap(),
-            );
-        }
-        let bias = model.predictor.enc.bias.as_ref().unwrap().id;
-        v.extend(
-            g.get::<1>(bias)
-                .unwrap()
-                .into_data()
-                .try_to_vec::<f32>()
-                .unwrap(),
-        );
-        v
+        let enc = &model.predictor.enc;
+        let w = g.get::<2>(enc.weight.id).unwrap().into_data();
+        let b = g
+            .get::<1>(enc.bias.as_ref().unwrap().id)
+            .unwrap()
+            .into_data();
+        [w, b].iter().flat_map(|d| d.iter::<f32>()).collect()
     }
 
     fn close(a: &[f32], b: &[f32]) {
