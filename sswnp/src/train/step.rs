@@ -169,13 +169,6 @@ impl<P: Predictor> Sswnp<P> {
             (Some(x), Some(y)) => Some(x + y),
             (x, y) => x.or(y),
         };
-        let ss = match (
-            a.ss.into_iter().reduce(|p, q| p + q),
-            b.ss.into_iter().reduce(|p, q| p + q),
-        ) {
-            (Some(x), Some(y)) => vec![x + y],
-            (x, y) => x.or(y).into_iter().collect(),
-        };
         let bad = a.bad.or(b.bad);
         if bad.is_some() {
             // A non-finite half empties the step's update and logs as NaN, as a non-finite
@@ -193,7 +186,8 @@ impl<P: Predictor> Sswnp<P> {
             bad,
             clean: add(a.clean, b.clean),
             noisy: add(a.noisy, b.noisy),
-            ss,
+            // The step sums the terms it is given.
+            ss: a.ss.into_iter().chain(b.ss).collect(),
         }
     }
 }
