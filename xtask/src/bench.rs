@@ -408,11 +408,16 @@ fn probe_process(
     windows: usize,
     passes: usize,
     order: PassOrder,
+    concurrent_halves: bool,
     warmup: usize,
     steps: usize,
 ) -> Result<GraphTernProbe> {
-    let out = Command::new(std::env::current_exe()?)
-        .args(["bench-graph-tern", "--variant", variant])
+    let mut cmd = Command::new(std::env::current_exe()?);
+    cmd.args(["bench-graph-tern", "--variant", variant]);
+    if concurrent_halves {
+        cmd.arg("--concurrent-halves");
+    }
+    let out = cmd
         .args(["--device", device_name])
         .args(["--windows", &windows.to_string()])
         .args(["--passes", &passes.to_string()])
@@ -459,6 +464,7 @@ pub fn run_graph_tern(
     rounds: usize,
     passes: &[usize],
     order: PassOrder,
+    concurrent_halves: bool,
     device: Option<&str>,
 ) -> Result<()> {
     if passes.is_empty() {
@@ -482,6 +488,7 @@ pub fn run_graph_tern(
                     windows,
                     n,
                     order,
+                    concurrent_halves,
                     warmup,
                     steps,
                 )?;
@@ -502,7 +509,7 @@ pub fn run_graph_tern(
     println!(
         "\n== Graph-TERN train step (augment, forward, backward, SGD), eth training part: {} windows \
          drawn evenly of {}, {} pedestrians (max {} per window), packed in `passes` batches of \
-         {} windows, gradients summed, one SGD step; median of {} \
+         {} windows, gradients summed{}, one SGD step; median of {} \
          step(s) after {} warm-up in each of {} fresh process(es) per variant; device {}, {} CPU \
          thread(s) available; figures under the machine's load ==",
         p0.windows,
@@ -512,6 +519,11 @@ pub fn run_graph_tern(
         match order {
             PassOrder::Shuffled => "shuffled (seeded permutation, as training's batches)",
             PassOrder::Consecutive => "consecutive",
+        },
+        if concurrent_halves {
+            " (each pass's two halves back-propagated at once)"
+        } else {
+            ""
         },
         steps,
         warmup,

@@ -63,6 +63,10 @@ enum Command {
         /// consecutive (neighbouring windows, similar sizes: fewer groups, a faster pass).
         #[arg(long, value_enum, default_value = "shuffled")]
         graph_tern_order: bench::PassOrder,
+        /// Graph-TERN: back-propagate each pass's two halves at the same time
+        /// (`concurrent_halves`; `--graph-tern-passes 4` then keeps training's 16-window groups).
+        #[arg(long)]
+        graph_tern_concurrent_halves: bool,
         /// GroupNet: rounds of one B and one B+SSWNP step, alternating.
         #[arg(long, default_value_t = 5)]
         groupnet_rounds: usize,
@@ -141,6 +145,7 @@ fn main() -> Result<()> {
             graph_tern_rounds,
             graph_tern_passes,
             graph_tern_order,
+            graph_tern_concurrent_halves,
             groupnet_rounds,
             ssagcn_rounds,
             autobot_rounds,
@@ -183,6 +188,7 @@ fn main() -> Result<()> {
                     graph_tern_rounds,
                     &graph_tern_passes,
                     graph_tern_order,
+                    graph_tern_concurrent_halves,
                     device.as_deref(),
                 )?;
             }
