@@ -33,7 +33,7 @@ pub fn device_seed(device: &Device) -> u64 {
     if let Some(seed) = STREAM.with(|s| {
         s.get().map(|(base, k)| {
             s.set(Some((base, k + 1)));
-            splitmix64(base ^ splitmix64(k))
+            crate::rng::mix_seed(base, &[k])
         })
     }) {
         return seed;
@@ -66,14 +66,6 @@ pub fn with_stream<R>(seed: u64, f: impl FnOnce() -> R) -> R {
     }
     let _restore = Restore(STREAM.with(|s| s.replace(Some((seed, 0)))));
     f()
-}
-
-/// SplitMix64's output function: decorrelates the stream's counter from its seed.
-fn splitmix64(x: u64) -> u64 {
-    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 /// `f` of each of the first `n` words of the ChaCha12 stream of `StdRng::seed_from_u64(seed)`:

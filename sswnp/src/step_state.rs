@@ -25,7 +25,7 @@ pub(crate) struct StepState {
     /// Global gradient-norm clipping applied by the training step (none: off).
     pub clip_global_norm: Option<f32>,
     /// Back-propagates the two halves of each batch at the same time (only for a loss that
-    /// sums over scenes; see `TrainConfig::concurrent_halves`).
+    /// sums over scenes; see `TrainingConfig::concurrent_halves`).
     pub concurrent_halves: bool,
     /// Checks every training step for non-finite values (none: unchecked).
     pub guard: Option<Arc<NonFiniteGuard>>,
