@@ -174,7 +174,8 @@ impl SceneBatch {
     }
 
     /// The scenes `[0, at)` and `[at, scenes)` as two batches, each padded only to its own
-    /// largest scene (what batching each part on its own gives). Both keep `step_index`;
+    /// largest scene (what batching each part on its own with the default [`SceneBatcher`]
+    /// gives; a `min_agents` floor is not kept). Both keep `step_index`;
     /// neither has a `step_seed` (the step that splits a batch seeds it once).
     ///
     /// # Shapes
