@@ -97,7 +97,7 @@ mod step_state;
 pub mod train;
 pub mod wrapper;
 
-pub use predictor::{LossReduction, Predictor, Views};
+pub use predictor::{LossReduction, LossSums, Predictor, Views};
 pub use recipe::{DecoderAnchor, NoisyAnchor, ViewWeighting};
 pub use scene::{Observed, Scene, SceneBatch, SceneBatcher, SceneMeta, Target};
 pub use wrapper::{LossPart, Sswnp, SswnpConfig, SswnpConfigError, SswnpLosses, materialize};

@@ -5,6 +5,7 @@ use burn::prelude::*;
 use burn::tensor::activation;
 use serde::{Deserialize, Serialize};
 
+use crate::predictor::LossSums;
 use crate::scene::Observed;
 
 /// Activation between the noise head's layers. SSWNP does not publish it; ReLU is the default.
@@ -126,11 +127,24 @@ pub fn sample_waypoint_noise(observed: &Observed, noise_mask: Tensor<3>, omega: 
 /// - `waypoint_mask`: `[scenes, agents, T_obs]`
 /// - returns `[1]`
 pub fn masked_mse(pred: Tensor<4>, target: Tensor<4>, waypoint_mask: Tensor<3>) -> Tensor<1> {
+    masked_mse_sums(pred, target, waypoint_mask).loss()
+}
+
+/// [`masked_mse`] as [`LossSums`]: `[squared errors, noisable coordinates]` and their
+/// quotient (the count floored at 1), so that a batch's halves add up to the batch's MSE.
+///
+/// # Shapes
+/// - `pred`, `target`: `[scenes, agents, T_obs, 2]`
+/// - `waypoint_mask`: `[scenes, agents, T_obs]`
+/// - `sums`: `[2]`
+pub fn masked_mse_sums(pred: Tensor<4>, target: Tensor<4>, waypoint_mask: Tensor<3>) -> LossSums {
     let [_, _, _, c] = pred.dims();
     let m = waypoint_mask.clone().unsqueeze_dim::<4>(3);
-    let se = (pred - target).square() * m;
-    let count = waypoint_mask.sum().mul_scalar(c as f64).clamp_min(1.0);
-    se.sum() / count
+    let se = ((pred - target).square() * m).sum();
+    let count = waypoint_mask.sum().mul_scalar(c as f64);
+    LossSums::new(Tensor::cat(vec![se, count], 0), |s| {
+        s.clone().narrow(0, 0, 1) / s.narrow(0, 1, 1).clamp_min(1.0)
+    })
 }
 
 /// Mean squared error of each scene over its noisable waypoints, summed over scenes.

@@ -1,5 +1,7 @@
 //! The plug-in point: what a trajectory model must provide to be trained with SSWNP.
 
+use std::sync::Arc;
+
 use burn::module::ModuleDisplay;
 use burn::prelude::*;
 
@@ -72,6 +74,23 @@ pub trait Predictor: Module + ModuleDisplay + core::fmt::Debug + Send + 'static 
         LossReduction::Mean
     }
 
+    /// `L_tp` of one view as [`LossSums`]: quantities that add over scenes and the function of
+    /// their batch totals that gives the loss, so that `loss(f, t)` equals
+    /// `loss_sums(f, t).loss()` (a model implements `loss` through it). With it
+    /// (and [`splits_loss`](Predictor::splits_loss) true), `concurrent_halves` splits the batch
+    /// of a model whose loss is a mean, or a clamp of a batch mean, *exactly*: the step adds the
+    /// two halves' sums before it takes the loss and its derivatives. Default: `None`.
+    fn loss_sums(&self, features: &Self::Features, target: &Target) -> Option<LossSums> {
+        let _ = (features, target);
+        None
+    }
+
+    /// Whether [`loss_sums`](Predictor::loss_sums) returns `Some`; checked before training,
+    /// when no features exist yet. Default: false.
+    fn splits_loss(&self) -> bool {
+        false
+    }
+
     /// Encodes the clean and the noisy view, and says whether their autodiff graphs are apart
     /// ([`Views::apart`], the default: [`encode`](Predictor::encode) twice) or shared
     /// ([`Views::shared`]: both views in one batched pass, which an override may do when the
@@ -138,4 +157,52 @@ pub enum LossReduction {
     Mean,
     /// A sum of per-scene losses: `L_ss` is the per-scene MSE summed over scenes.
     SumOverScenes,
+}
+
+/// A loss written as a function of sums over the scenes of a batch (see
+/// [`Predictor::loss_sums`]): `L = join(Σ_scenes s)`. Squared-error sums and the counts that
+/// divide them add over disjoint sets of scenes; a mean, or a clamp of a mean, does not, so a
+/// batch split in parts is scored exactly by adding the parts' `sums` and joining once.
+#[derive(Clone)]
+pub struct LossSums {
+    /// `[m]`: the sums (counts that no parameter reaches may be entries too).
+    pub sums: Tensor<1>,
+    /// The loss from the sums of the whole batch, `[m] → [1]`, in Burn ops.
+    pub join: Arc<dyn Fn(Tensor<1>) -> Tensor<1> + Send + Sync>,
+}
+
+impl LossSums {
+    /// `sums` (`[m]`) and the `join` that makes them a loss.
+    pub fn new(
+        sums: Tensor<1>,
+        join: impl Fn(Tensor<1>) -> Tensor<1> + Send + Sync + 'static,
+    ) -> Self {
+        Self {
+            sums,
+            join: Arc::new(join),
+        }
+    }
+
+    /// The loss of these sums alone, `[1]`.
+    pub fn loss(&self) -> Tensor<1> {
+        (self.join)(self.sums.clone())
+    }
+
+    /// Both losses in one: the sums side by side, the joins added.
+    pub fn add(self, other: LossSums) -> LossSums {
+        let m = self.sums.dims()[0];
+        let n = other.sums.dims()[0];
+        let (a, b) = (self.join, other.join);
+        LossSums::new(Tensor::cat(vec![self.sums, other.sums], 0), move |s| {
+            a(s.clone().narrow(0, 0, m)) + b(s.narrow(0, m, n))
+        })
+    }
+}
+
+impl core::fmt::Debug for LossSums {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("LossSums")
+            .field("sums", &self.sums.dims())
+            .finish_non_exhaustive()
+    }
 }

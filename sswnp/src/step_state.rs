@@ -25,7 +25,7 @@ pub(crate) struct StepState {
     /// Global gradient-norm clipping applied by the training step (none: off).
     pub clip_global_norm: Option<f32>,
     /// Back-propagates the two halves of each batch at the same time (only for a loss that
-    /// sums over scenes; see `TrainingConfig::concurrent_halves`).
+    /// sums over scenes or is written as sums; see `TrainingConfig::concurrent_halves`).
     pub concurrent_halves: bool,
     /// Checks every training step for non-finite values (none: unchecked).
     pub guard: Option<Arc<NonFiniteGuard>>,
@@ -41,7 +41,8 @@ impl<P: Predictor> Sswnp<P> {
     /// The module whose [`TrainStep`](burn::train::TrainStep) back-propagates the two halves
     /// of each batch at the same time when `on` (what `TrainingConfig::concurrent_halves`
     /// sets in `train::fit`; this is for a training loop of one's own). Only a loss that sums
-    /// over scenes is split; any other model's step ignores it.
+    /// over scenes or is written as sums ([`crate::Predictor::splits_loss`]) is split; any
+    /// other model's step ignores it.
     pub fn with_concurrent_halves(mut self, on: bool) -> Self {
         self.step.concurrent_halves = on;
         self

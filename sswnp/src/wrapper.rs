@@ -4,10 +4,10 @@ use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::noise::{
-    HeadActivation, NoiseHead, NoiseHeadConfig, masked_mse, masked_mse_scene_sum,
+    HeadActivation, NoiseHead, NoiseHeadConfig, masked_mse, masked_mse_scene_sum, masked_mse_sums,
     sample_waypoint_noise,
 };
-use crate::predictor::LossReduction;
+use crate::predictor::{LossReduction, LossSums};
 use crate::predictor::{Predictor, Views};
 use crate::recipe::{NoisyAnchor, ViewWeighting};
 use crate::scene::{Observed, SceneBatch};
@@ -174,14 +174,15 @@ pub struct SswnpLosses {
 
 /// A part of `L_total` that the training step back-propagates on its own (see
 /// [`Sswnp::train_by_view`]): each term is `[1]`, absent when not part of it.
+/// `T` is a `[1]` tensor, or [`LossSums`] in the step that splits a batch exactly.
 #[derive(Clone, Debug)]
-pub struct LossPart {
+pub struct LossPart<T = Tensor<1>> {
     /// `L_tp` of the clean view.
-    pub clean: Option<Tensor<1>>,
+    pub clean: Option<T>,
     /// `L_tp` of the noisy view (with SC).
-    pub noisy: Option<Tensor<1>>,
+    pub noisy: Option<T>,
     /// The part's terms of `L_ss` (unweighted; with NP).
-    pub ss: Option<Tensor<1>>,
+    pub ss: Option<T>,
 }
 
 impl SswnpSettings {
@@ -269,12 +270,63 @@ impl<P: Predictor> Sswnp<P> {
     /// to `forward_train`'s `total` and every random number is drawn in the same order, so
     /// the summed gradients are `L_total`'s up to float rounding. `each` returns false to
     /// stop; later parts are then not built.
-    pub fn train_by_view(&self, batch: SceneBatch, mut each: impl FnMut(LossPart) -> bool) {
+    pub fn train_by_view(&self, batch: SceneBatch, each: impl FnMut(LossPart) -> bool) {
+        let p = &self.predictor;
+        let reduction = p.loss_reduction();
+        self.parts_by_view(
+            batch,
+            |f, t| p.loss(f, t),
+            |pred, target, wm| match reduction {
+                LossReduction::Mean => masked_mse(pred, target, wm),
+                LossReduction::SumOverScenes => masked_mse_scene_sum(pred, target, wm),
+            },
+            |a, b| a + b,
+            each,
+        );
+    }
+
+    /// Every part of [`Self::train_by_view`] at once, each term as [`LossSums`] (the
+    /// predictor's [`Predictor::loss_sums`], `L_ss` as [`crate::noise::masked_mse_sums`]), for
+    /// a step that adds the sums of a batch's parts before it takes the loss.
+    ///
+    /// # Panics
+    /// If the predictor returns no `loss_sums` (the step asks only when
+    /// [`Predictor::splits_loss`] is true).
+    pub(crate) fn sums_by_view(&self, batch: SceneBatch) -> Vec<LossPart<LossSums>> {
+        let p = &self.predictor;
+        let mut parts = Vec::new();
+        self.parts_by_view(
+            batch,
+            |f, t| {
+                p.loss_sums(f, t)
+                    .expect("Predictor::splits_loss is true, so loss_sums must return Some")
+            },
+            masked_mse_sums,
+            LossSums::add,
+            |part| {
+                parts.push(part);
+                true
+            },
+        );
+        parts
+    }
+
+    /// The parts of `L_total` with each term built by `tp` (a view's `L_tp`) and `ss` (a
+    /// view's `L_ss` from the head's prediction, its target and the noisable waypoints); `add`
+    /// joins the two views' `L_ss` terms of a shared graph.
+    fn parts_by_view<T>(
+        &self,
+        batch: SceneBatch,
+        tp: impl Fn(&P::Features, &crate::scene::Target) -> T,
+        ss: impl Fn(Tensor<4>, Tensor<4>, Tensor<3>) -> T,
+        add: impl Fn(T, T) -> T,
+        mut each: impl FnMut(LossPart<T>) -> bool,
+    ) {
         let batch = self.predictor.augment(batch);
         let s = self.settings;
         let p = &self.predictor;
         if !s.consistency && !s.noise_prediction {
-            let clean = p.loss(&p.encode(&batch.observed), &batch.target);
+            let clean = tp(&p.encode(&batch.observed), &batch.target);
             each(LossPart {
                 clean: Some(clean),
                 noisy: None,
@@ -295,16 +347,13 @@ impl<P: Predictor> Sswnp<P> {
         // L_ss is averaged over the waypoints that may be noised, not every point; each view's
         // term is the MSE of its own predictions (their sum is `forward_train`'s `L_ss`).
         let wm = noise_mask * batch.observed.past_mask.clone();
-        let term = |f: &P::Features, target: Tensor<4>| -> Option<Tensor<1>> {
+        let term = |f: &P::Features, target: Tensor<4>| -> Option<T> {
             let head = self.head.as_ref().filter(|_| s.noise_prediction)?;
             let pred = head.forward(p.agent_features(f));
-            Some(match p.loss_reduction() {
-                LossReduction::Mean => masked_mse(pred, target, wm.clone()),
-                LossReduction::SumOverScenes => masked_mse_scene_sum(pred, target, wm.clone()),
-            })
+            Some(ss(pred, target, wm.clone()))
         };
         let clean = LossPart {
-            clean: Some(p.loss(&f_clean, &batch.target)),
+            clean: Some(tp(&f_clean, &batch.target)),
             noisy: None,
             ss: term(&f_clean, phi.zeros_like()),
         };
@@ -313,7 +362,7 @@ impl<P: Predictor> Sswnp<P> {
             clean: None,
             noisy: s
                 .consistency
-                .then(|| p.loss(&f_noisy, &s.anchor.noisy_target(&batch.target, &phi))),
+                .then(|| tp(&f_noisy, &s.anchor.noisy_target(&batch.target, &phi))),
             ss: term(&f_noisy, phi.clone()),
         };
         if apart {
@@ -322,7 +371,7 @@ impl<P: Predictor> Sswnp<P> {
             }
         } else {
             let n = noisy_part();
-            let ss = [clean.ss, n.ss].into_iter().flatten().reduce(|a, b| a + b);
+            let ss = [clean.ss, n.ss].into_iter().flatten().reduce(&add);
             each(LossPart {
                 clean: clean.clean,
                 noisy: n.noisy,

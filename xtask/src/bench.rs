@@ -802,14 +802,15 @@ fn print_ratios_and_peak(secs: &[Vec<f64>], rss0: f64, what: &str) {
     );
 }
 
-/// `bench --only groupnet`: GroupNet's train step (forward of both views as the training loop
-/// runs it, one backward pass, Adam at lr 1e-4), B and B+SSWNP (ω 0.05, λ 0.01) alternating
+/// `bench --only groupnet`: GroupNet's train step (the training loop's `TrainStep`: forward of
+/// both views in one pass, one backward pass, Adam at lr 1e-4; with `concurrent_halves` the
+/// batch's two halves of 16 at once, exact because GroupNet's loss is joined from both halves'
+/// sums), B and B+SSWNP (ω 0.05, λ 0.01) alternating
 /// step by step after one warm-up step each, in this process, so with the allocator `xtask`
 /// trains with (mimalloc, freed memory kept). The 32 scenes are the 20 GroupNet NBA samples
 /// of `nba/groupnet_subset` (10 train, then 10 test) cycled to 32, the scenes the original
 /// PyTorch step was timed on (`results/benches/groupnet-step-2026-12-17.md`).
-pub fn run_groupnet(data_dir: &Path, rounds: usize) -> Result<()> {
-    use burn::optim::GradientsParams;
+pub fn run_groupnet(data_dir: &Path, rounds: usize, concurrent_halves: bool) -> Result<()> {
     use burn::prelude::*;
     use sswnp_baselines::groupnet::{GroupNetConfig, PAPER_LAMBDA, PAPER_OMEGA};
     use sswnp_datasets::nba::{NbaConfig, NbaPart, load_groupnet};
@@ -835,20 +836,30 @@ pub fn run_groupnet(data_dir: &Path, rounds: usize) -> Result<()> {
     ];
     let mut models = Vec::new();
     for (_, c) in &variants {
-        models.push(c.clone().init(GroupNetConfig::new().init(&ad), 5, &ad)?);
+        models.push(
+            c.clone()
+                .init(GroupNetConfig::new().init(&ad), 5, &ad)?
+                .with_concurrent_halves(concurrent_halves),
+        );
     }
     let mut opts: Vec<_> = variants.iter().map(|_| AdamConfig::new().init()).collect();
     let rss0 = vm_hwm_mib();
     let secs = alternating_rounds(variants.len(), rounds, |i| {
         let (m, o) = (&mut models[i], &mut opts[i]);
-        let l = m.forward_train(batch.clone());
-        let g = GradientsParams::from_grads(l.total.backward(), &*m);
-        *m = o.step(1e-4, m.clone(), g);
-        let _ = l.clean.into_scalar::<f32>();
+        // The training loop's own step (both views' forward in one pass, one backward; with
+        // the halves, the two halves' at once); the loss read makes it finish.
+        let out = TrainStep::step(&*m, batch.clone());
+        *m = o.step(1e-4, m.clone(), out.grads);
+        let _ = out.item.clean.into_scalar::<f32>();
         Ok(())
     })?;
+    let halves = if concurrent_halves {
+        ", the two halves of 16 at once (concurrent_halves)"
+    } else {
+        ""
+    };
     println!(
-        "\n== GroupNet train step (both views' forward, one backward, Adam), {SCENES} NBA scenes (the GroupNet subset's 20 cycled), {rounds} round(s) after one warm-up step each, the first variant alternating; device flex, xtask's allocator =="
+        "\n== GroupNet train step (TrainStep: both views' forward, one backward, Adam){halves}, {SCENES} NBA scenes (the GroupNet subset's 20 cycled), {rounds} round(s) after one warm-up step each, the first variant alternating; device flex, xtask's allocator =="
     );
     println!("{:<9} {:>10} {:>10}", "variant", "mean (ms)", "per agent");
     let agents: usize = scenes.iter().map(|s| s.agents).sum();

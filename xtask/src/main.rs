@@ -70,6 +70,10 @@ enum Command {
         /// GroupNet: rounds of one B and one B+SSWNP step, alternating.
         #[arg(long, default_value_t = 5)]
         groupnet_rounds: usize,
+        /// GroupNet: back-propagate the batch's two halves at the same time
+        /// (`concurrent_halves`; exact: its loss is joined from both halves' sums).
+        #[arg(long)]
+        groupnet_concurrent_halves: bool,
         /// SSAGCN: rounds of one B and one B+SSWNP training epoch, alternating which goes first.
         #[arg(long, default_value_t = 3)]
         ssagcn_rounds: usize,
@@ -147,6 +151,7 @@ fn main() -> Result<()> {
             graph_tern_order,
             graph_tern_concurrent_halves,
             groupnet_rounds,
+            groupnet_concurrent_halves,
             ssagcn_rounds,
             autobot_rounds,
             autobot_npy,
@@ -166,7 +171,7 @@ fn main() -> Result<()> {
                 bench::run(filter.as_deref(), quick)?;
             }
             if matches!(only.as_str(), "all" | "groupnet") {
-                bench::run_groupnet(&data_dir, groupnet_rounds)?;
+                bench::run_groupnet(&data_dir, groupnet_rounds, groupnet_concurrent_halves)?;
             }
             if matches!(only.as_str(), "all" | "ssagcn") {
                 bench::run_ssagcn(&data_dir, ssagcn_rounds)?;

@@ -302,27 +302,38 @@ impl GroupNet {
         future: Tensor<4>,
         draws: &mut impl Draws,
     ) -> GroupNetLoss {
+        Self::terms_of_sums(
+            self.loss_sums_with(f, future, draws),
+            self.settings.min_clip,
+        )
+    }
+
+    /// The sums over scenes that the training loss is a function of, `[7]`: `Σ (Y − Ŷ_q)²`,
+    /// `Σ (X − X̂)²`, `Σ KL`, `Σ_a min_s Σ (Y − Ŷ_s)²`, and the counts `B·T_f`, `B·T_p`,
+    /// `B·N`. Sums of disjoint scenes add, so a batch's halves can be scored as the batch
+    /// ([`sswnp::Predictor::loss_sums`]); the KL's clamp is taken after the batch mean, which
+    /// two halves' own losses would not give.
+    ///
+    /// # Shapes
+    /// - `future`: `[B, N, T_f, 2]` absolute
+    pub fn loss_sums_with(
+        &self,
+        f: &GroupNetFeatures,
+        future: Tensor<4>,
+        draws: &mut impl Draws,
+    ) -> Tensor<1> {
         let [b, n, tf, _] = future.dims();
         let a = b * n;
         let tp = f.past.dims()[1];
+        let device = future.device();
         let y = future.clone().reshape([a, tf, 2]);
         let q = self.posterior(f, future, draws);
         let zq = q.rsample(draws);
         let (pred_q, rec) = self.decode_latent(f, zq, 1);
-        let pred = (y.clone() - pred_q)
-            .powi_scalar(2)
-            .sum()
-            .div_scalar((b * tf) as f64);
-        let rec = (f.past.clone() - rec)
-            .powi_scalar(2)
-            .sum()
-            .div_scalar((b * tp) as f64);
+        let pred = (y.clone() - pred_q).powi_scalar(2).sum();
+        let rec = (f.past.clone() - rec).powi_scalar(2).sum();
         let p = self.prior(f.past_feature.clone());
-        let kl = q
-            .kl(&p)
-            .sum()
-            .div_scalar((b * n) as f64)
-            .clamp_min(self.settings.min_clip);
+        let kl = q.kl(&p).sum();
         let s = self.settings.diverse_samples;
         let samples = self.sample(f, s, draws); // [A, S, T_f, 2]
         let div = (samples - y.unsqueeze_dim::<4>(1))
@@ -330,7 +341,23 @@ impl GroupNet {
             .sum_dim(3)
             .sum_dim(2) // [A, S, 1, 1]
             .min_dim(1)
-            .mean();
+            .sum();
+        let counts =
+            Tensor::<1>::from_floats([(b * tf) as f32, (b * tp) as f32, a as f32], &device);
+        Tensor::cat(vec![pred, rec, kl, div, counts], 0)
+    }
+
+    /// The four terms and their sum from [`Self::loss_sums_with`]'s sums (of one batch, or of
+    /// several added).
+    ///
+    /// # Shapes
+    /// - `sums`: `[7]`
+    pub fn terms_of_sums(sums: Tensor<1>, min_clip: f64) -> GroupNetLoss {
+        let at = |i: usize| sums.clone().narrow(0, i, 1);
+        let pred = at(0) / at(4);
+        let rec = at(1) / at(5);
+        let kl = (at(2) / at(6)).clamp_min(min_clip);
+        let div = at(3) / at(6);
         let total = pred.clone() + rec.clone() + kl.clone() + div.clone();
         GroupNetLoss {
             pred,

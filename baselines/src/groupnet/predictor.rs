@@ -13,7 +13,7 @@
 //! Random numbers come from the device RNG, which the training loop seeds per step.
 
 use burn::prelude::*;
-use sswnp::{Observed, Predictor, Target, Views};
+use sswnp::{LossSums, Observed, Predictor, Target, Views};
 
 use super::draws::DeviceDraws;
 use super::model::{AGENTS, DecoderAnchor, GroupNet, GroupNetFeatures};
@@ -59,6 +59,18 @@ impl Predictor for GroupNet {
     fn loss(&self, f: &GroupNetFeatures, target: &Target) -> Tensor<1> {
         self.loss_terms(f, target.future.clone(), &mut DeviceDraws)
             .total
+    }
+
+    fn loss_sums(&self, f: &GroupNetFeatures, target: &Target) -> Option<LossSums> {
+        let clip = self.settings().min_clip;
+        let sums = self.loss_sums_with(f, target.future.clone(), &mut DeviceDraws);
+        Some(LossSums::new(sums, move |s| {
+            GroupNet::terms_of_sums(s, clip).total
+        }))
+    }
+
+    fn splits_loss(&self) -> bool {
+        true
     }
 
     fn keeps_clean_anchor(&self) -> bool {

@@ -204,7 +204,9 @@ pub struct TrainingConfig {
     /// Back-propagate the two halves of each batch at the same time, each on its own copy of
     /// the model's graph and its own random stream (default off). The same gradients as one
     /// pass over the batch, up to float rounding, but other random draws than with it off;
-    /// only for a model whose loss sums over scenes ([`crate::LossReduction::SumOverScenes`]).
+    /// only for a model whose loss sums over scenes ([`crate::LossReduction::SumOverScenes`])
+    /// or is written as a function of sums over scenes ([`crate::Predictor::loss_sums`]: the
+    /// halves' sums are added before the loss is taken, GroupNet's mean and clamped KL).
     /// Faster where a step's operations are too small to keep every core busy (Graph-TERN:
     /// `results/benches/ports-vs-originals.md`); peak memory grows by one more pass's graph.
     pub concurrent_halves: bool,
@@ -537,11 +539,12 @@ pub fn fit<P: Predictor>(
     cfg.validate()?;
     if cfg.concurrent_halves
         && model.predictor.loss_reduction() != crate::LossReduction::SumOverScenes
+        && !model.predictor.splits_loss()
     {
         // Halves of a mean are not the batch's mean: the gradients would not add up.
         return Err(TrainError::Config {
             field: "concurrent_halves",
-            reason: "needs a model whose loss sums over scenes (LossReduction::SumOverScenes); this one averages".into(),
+            reason: "needs a model whose loss sums over scenes (LossReduction::SumOverScenes) or is written as sums over scenes (Predictor::loss_sums); this one averages".into(),
         });
     }
     if train.is_empty() {

@@ -6,7 +6,7 @@ use burn::train::{InferenceStep, TrainOutput, TrainStep};
 
 use super::output::SswnpOutput;
 use crate::metrics::{MinReduction, min_displacement};
-use crate::predictor::{LossReduction, Predictor};
+use crate::predictor::{LossReduction, LossSums, Predictor};
 use crate::scene::SceneBatch;
 use crate::step_state::{MAX_NAMED_PARAMETERS, NonFiniteEvent, NonFiniteTerm};
 use crate::wrapper::{LossPart, Sswnp};
@@ -25,16 +25,16 @@ impl<P: Predictor> TrainStep for Sswnp<P> {
         let (epoch, step) = batch.step_index.unwrap_or((0, 0));
         let lambda = self.settings().lambda;
         let per_view = self.settings().per_view();
-        let halves = self.step_state().concurrent_halves
-            && self.predictor.loss_reduction() == LossReduction::SumOverScenes
-            && scenes >= 2;
+        let halves = self.step_state().concurrent_halves && scenes >= 2;
         let Backward {
             grads,
             bad,
             clean,
             noisy,
             ss,
-        } = if halves {
+        } = if halves && self.predictor.splits_loss() {
+            self.backward_joined_halves(batch)
+        } else if halves && self.predictor.loss_reduction() == LossReduction::SumOverScenes {
             self.backward_in_halves(batch)
         } else {
             self.backward_parts(batch)
@@ -190,6 +190,180 @@ impl<P: Predictor> Sswnp<P> {
             ss: a.ss.into_iter().chain(b.ss).collect(),
         }
     }
+
+    /// The two halves of the batch at the same time, as [`Self::backward_in_halves`], for a
+    /// model whose loss is a function of sums over scenes ([`Predictor::loss_sums`]; a mean,
+    /// or GroupNet's KL clamped after the batch mean), exactly: the halves' forward passes run
+    /// at once and return their sums `s_h`; the sums of the batch `S = s_1 + s_2` are joined
+    /// into `L_total` in a small graph of their own, whose derivatives `c = ∂L/∂S` weight
+    /// each half's sums in a second pair of concurrent backward passes, `(c · s_h).sum()`:
+    /// `∂L/∂θ = Σ_h c · ∂s_h/∂θ`, the whole batch's gradient. Costs one read between the
+    /// passes, and both halves' graphs are alive at once (as one pass over the batch holds).
+    fn backward_joined_halves(&self, batch: SceneBatch) -> Backward {
+        let (lambda, per_view) = (self.settings().lambda, self.settings().per_view());
+        let device = batch.observed.past.device();
+        let (first, second) = batch.split_at(batch.scenes().div_ceil(2));
+        let seeds = [
+            crate::draw::device_seed(&device),
+            crate::draw::device_seed(&device),
+        ];
+        let (this, other) = (self.clone(), self.clone().fork(&device));
+        let ((a, this), (b, other)) = rayon::join(
+            move || {
+                (
+                    crate::draw::with_stream(seeds[0], || this.sums_by_view(first)),
+                    this,
+                )
+            },
+            move || {
+                (
+                    crate::draw::with_stream(seeds[1], || other.sums_by_view(second)),
+                    other,
+                )
+            },
+        );
+        let (a, b) = (terms_of(a), terms_of(b));
+        let kinds: Vec<NonFiniteTerm> = a.iter().map(|(t, _)| *t).collect();
+        assert_eq!(
+            a.iter().map(|(_, x)| x.sums.dims()).collect::<Vec<_>>(),
+            b.iter().map(|(_, x)| x.sums.dims()).collect::<Vec<_>>(),
+            "both halves build the same terms"
+        );
+        let totals: Vec<Tensor<1>> = a
+            .iter()
+            .zip(&b)
+            .map(|((_, x), (_, y))| (x.sums.clone() + y.sums.clone()).detach())
+            .collect();
+        let leaves = as_leaves(totals, &device);
+        let values: Vec<Tensor<1>> = a
+            .iter()
+            .zip(&leaves)
+            .map(|((_, x), leaf)| (x.join)(leaf.clone()))
+            .collect();
+        let total = kinds
+            .iter()
+            .zip(&values)
+            .map(|(term, v)| {
+                let w = if *term == NonFiniteTerm::NoiseLoss {
+                    lambda
+                } else {
+                    per_view
+                };
+                if w == 1.0 {
+                    v.clone()
+                } else {
+                    v.clone().mul_scalar(w)
+                }
+            })
+            .reduce(|x, y| x + y)
+            .expect("the clean view's L_tp is always a term");
+        let read: Vec<f32> = read_floats(Tensor::cat(
+            values
+                .iter()
+                .chain([&total])
+                .map(|v| v.clone().detach())
+                .collect(),
+            0,
+        ));
+        let bad = self.step_state().guard.as_ref().and_then(|_| {
+            kinds
+                .iter()
+                .copied()
+                .chain([NonFiniteTerm::Total])
+                .zip(&read)
+                .find_map(|(t, x)| (!x.is_finite()).then_some(t))
+        });
+        if bad.is_some() {
+            // No backward pass through a NaN: the step's update is empty.
+            return Backward {
+                grads: GradientsParams::new(),
+                bad,
+                clean: None,
+                noisy: None,
+                ss: Vec::new(),
+            };
+        }
+        let grads = total.backward();
+        let weights: Vec<Tensor<1>> = leaves
+            .iter()
+            .map(|leaf| {
+                let g = leaf.grad(&grads).expect("every sum reaches the loss");
+                Tensor::from_data(g.into_data(), &device)
+            })
+            .collect();
+        let weighted = |terms: Vec<(NonFiniteTerm, LossSums)>| {
+            terms
+                .into_iter()
+                .zip(&weights)
+                .map(|((_, x), c)| (x.sums * c.clone()).sum())
+                .reduce(|x, y| x + y)
+                .expect("at least one term")
+        };
+        let (wa, wb) = (weighted(a), weighted(b));
+        let (ga, gb) = rayon::join(
+            move || GradientsParams::from_grads(wa.backward(), &this),
+            move || GradientsParams::from_grads(wb.backward(), &other),
+        );
+        let mut acc = GradientsAccumulator::<Self>::new();
+        acc.accumulate(self, ga);
+        acc.accumulate(self, gb);
+        // The logged terms are the batch's, from the read before the backward passes.
+        let value = |term: NonFiniteTerm| {
+            kinds
+                .iter()
+                .zip(&read)
+                .filter(|(t, _)| **t == term)
+                .map(|(_, v)| Tensor::<1>::from_floats([*v], &device))
+                .collect::<Vec<_>>()
+        };
+        Backward {
+            grads: acc.grads(),
+            bad: None,
+            clean: value(NonFiniteTerm::CleanLoss).pop(),
+            noisy: value(NonFiniteTerm::NoisyLoss).pop(),
+            ss: value(NonFiniteTerm::NoiseLoss),
+        }
+    }
+}
+
+/// The terms of a batch half's parts in order (clean `L_tp`, noisy `L_tp`, `L_ss` of each
+/// part), each named by the term a non-finite value of it would be reported as.
+fn terms_of(parts: Vec<LossPart<LossSums>>) -> Vec<(NonFiniteTerm, LossSums)> {
+    parts
+        .into_iter()
+        .flat_map(|p| {
+            [
+                (NonFiniteTerm::CleanLoss, p.clean),
+                (NonFiniteTerm::NoisyLoss, p.noisy),
+                (NonFiniteTerm::NoiseLoss, p.ss),
+            ]
+        })
+        .filter_map(|(t, x)| x.map(|x| (t, x)))
+        .collect()
+}
+
+/// `values` (detached) as fresh leaves of one small graph, with one read for all of them.
+fn as_leaves(values: Vec<Tensor<1>>, device: &Device) -> Vec<Tensor<1>> {
+    let lens: Vec<usize> = values.iter().map(|t| t.dims()[0]).collect();
+    let flat = read_floats(Tensor::cat(values, 0));
+    let mut at = 0;
+    lens.into_iter()
+        .map(|m| {
+            let leaf =
+                Tensor::<1>::from_data(TensorData::new(flat[at..at + m].to_vec(), [m]), device);
+            at += m;
+            leaf.require_grad()
+        })
+        .collect()
+}
+
+/// A tensor's values as `f32` (NaN where they cannot be read).
+fn read_floats(t: Tensor<1>) -> Vec<f32> {
+    let n = t.dims()[0];
+    t.into_data()
+        .convert::<f32>()
+        .try_to_vec::<f32>()
+        .unwrap_or_else(|_| vec![f32::NAN; n])
 }
 
 /// The first non-finite term of a loss part, in the order clean `L_tp`, noisy `L_tp`, `L_ss`,
@@ -571,6 +745,220 @@ mod tests {
         assert!(out.grads.is_empty(), "a NaN half must not update the model");
         assert!(out.item.loss.into_scalar::<f32>().is_nan());
         // Without the NaN the same step does update.
+        let batch = crate::SceneBatcher::default().batch_scenes(&summed_scenes(), &device);
+        assert!(!TrainStep::step(&model, batch).grads.is_empty());
+    }
+
+    /// A linear model whose loss is a clamped mean over the batch's real coordinates (the
+    /// shape of GroupNet's KL term), written as [`LossSums`], with an optional drawn term.
+    #[derive(Module, Debug)]
+    struct Clamped {
+        enc: Linear,
+        #[module(skip)]
+        floor: f64,
+        #[module(skip)]
+        draws: bool,
+    }
+
+    impl Clamped {
+        fn sums(&self, f: &SummedF, t: &crate::Target) -> LossSums {
+            let [s, a, _] = f.0.dims();
+            let mask = t.future_mask.clone().unsqueeze_dim::<4>(3);
+            let pred = f.0.clone().reshape([s, a, 3, 2]) * mask.clone();
+            let mut se = (pred.clone() - t.future.clone() * mask.clone())
+                .square()
+                .sum();
+            if self.draws {
+                let eps = crate::draw::standard_normal([s, a, 3, 2], &pred.device());
+                se = se + (pred * eps).sum().mul_scalar(0.1);
+            }
+            let count = mask.sum().mul_scalar(2.0);
+            let floor = self.floor;
+            LossSums::new(Tensor::cat(vec![se, count], 0), move |s| {
+                (s.clone().narrow(0, 0, 1) / s.narrow(0, 1, 1)).clamp_min(floor)
+            })
+        }
+    }
+
+    impl Predictor for Clamped {
+        type Features = SummedF;
+        fn feature_dim(&self) -> usize {
+            6
+        }
+        fn encode(&self, o: &crate::Observed) -> SummedF {
+            let [s, a, t, _] = o.dims();
+            SummedF(self.enc.forward(o.past.clone().reshape([s, a, t * 2])))
+        }
+        fn agent_features(&self, f: &SummedF) -> Tensor<3> {
+            f.0.clone()
+        }
+        fn decode(&self, f: &SummedF, k: usize) -> Tensor<5> {
+            let [s, a, _] = f.0.dims();
+            f.0.clone().reshape([s, a, 1, 3, 2]).repeat_dim(2, k)
+        }
+        fn loss(&self, f: &SummedF, t: &crate::Target) -> Tensor<1> {
+            self.sums(f, t).loss()
+        }
+        fn loss_sums(&self, f: &SummedF, t: &crate::Target) -> Option<LossSums> {
+            Some(self.sums(f, t))
+        }
+        fn splits_loss(&self) -> bool {
+            true
+        }
+    }
+
+    fn clamped(
+        cfg: crate::SswnpConfig,
+        floor: f64,
+        draws: bool,
+        device: &Device,
+    ) -> Sswnp<Clamped> {
+        device.seed(5);
+        let p = Clamped {
+            enc: LinearConfig::new(8, 6).init(device),
+            floor,
+            draws,
+        };
+        cfg.init(p, 4, device).unwrap()
+    }
+
+    fn clamped_flat(model: &Sswnp<Clamped>, g: &GradientsParams) -> Vec<f32> {
+        let enc = &model.predictor.enc;
+        let w = g.get::<2>(enc.weight.id).unwrap().into_data();
+        let b = g
+            .get::<1>(enc.bias.as_ref().unwrap().id)
+            .unwrap()
+            .into_data();
+        [w, b].iter().flat_map(|d| d.iter::<f32>()).collect()
+    }
+
+    fn halves_on<P: Predictor>(m: Sswnp<P>) -> Sswnp<P> {
+        m.with_step_state(crate::step_state::StepState {
+            concurrent_halves: true,
+            ..Default::default()
+        })
+    }
+
+    /// A mean whose clamp holds for one half and not for the other: the joined halves give the
+    /// whole batch's loss and gradients, where the halves' own clamped means would not.
+    #[test]
+    fn joined_halves_give_the_whole_batchs_gradients() {
+        let device = Device::flex().autodiff();
+        let batch = crate::SceneBatcher::default().batch_scenes(&summed_scenes(), &device);
+        let (first, second) = batch.clone().split_at(3);
+        let own = |m: &Sswnp<Clamped>, b: SceneBatch| {
+            let f = m.predictor.encode(&b.observed);
+            let s = m.predictor.sums(&f, &b.target).sums.into_data();
+            let s: Vec<f32> = s.iter::<f32>().collect();
+            s[0] / s[1]
+        };
+        let probe = clamped(crate::SswnpConfig::baseline(), 0.0, false, &device);
+        let (ma, mb) = (own(&probe, first), own(&probe, second));
+        let whole_mean = own(&probe, batch.clone());
+        // A floor between the lower half's mean and the batch's (which lies between the two
+        // halves'): it clamps that half's own loss, whose gradient would then vanish, and not
+        // the batch's.
+        assert!(ma.min(mb) < whole_mean, "{ma} {mb} {whole_mean}");
+        let floor = f64::from(ma.min(mb) + whole_mean) / 2.0;
+        assert!(
+            f64::from(whole_mean) > floor,
+            "{ma} {mb} {whole_mean} {floor}"
+        );
+        let one = clamped(crate::SswnpConfig::baseline(), floor, false, &device);
+        let two = halves_on(one.clone());
+        let a = TrainStep::step(&one, batch.clone());
+        let b = TrainStep::step(&two, batch);
+        close(&clamped_flat(&two, &b.grads), &clamped_flat(&one, &a.grads));
+        let (la, lb) = (
+            a.item.loss.into_scalar::<f32>(),
+            b.item.loss.into_scalar::<f32>(),
+        );
+        assert!((la - lb).abs() <= 1e-5 * la.abs(), "{la} vs {lb}");
+        assert!(
+            f64::from(la) > floor,
+            "the whole batch's mean is above the floor"
+        );
+    }
+
+    /// With SSWNP's noise and the model's own draws, each half draws from its own stream (the
+    /// next two seeds of the step's stream): the step's gradients are those of the batch's
+    /// joined loss over both halves' sums drawn under those seeds, and it repeats exactly.
+    #[test]
+    fn joined_halves_draw_from_their_own_streams() {
+        let device = Device::flex().autodiff();
+        let m = halves_on(clamped(
+            crate::SswnpConfig::new(0.05, 0.1),
+            0.0,
+            true,
+            &device,
+        ));
+        let batch = crate::SceneBatcher::default().batch_scenes(&summed_scenes(), &device);
+        let run = || crate::draw::with_stream(11, || TrainStep::step(&m, batch.clone()));
+        let (x, y) = (run(), run());
+        let gx = clamped_flat(&m, &x.grads);
+        assert_eq!(
+            gx,
+            clamped_flat(&m, &y.grads),
+            "the step must repeat exactly"
+        );
+        let seeds = crate::draw::with_stream(11, || {
+            [
+                crate::draw::device_seed(&device),
+                crate::draw::device_seed(&device),
+            ]
+        });
+        // The reference: both halves' sums in one graph, added per term, joined, weighted
+        // (per view 1, λ on L_ss), one backward pass.
+        let (first, second) = batch.clone().split_at(3);
+        let pa = crate::draw::with_stream(seeds[0], || terms_of(m.sums_by_view(first)));
+        let pb = crate::draw::with_stream(seeds[1], || terms_of(m.sums_by_view(second)));
+        let total = pa
+            .into_iter()
+            .zip(pb)
+            .map(|((term, x), (_, y))| {
+                let v = (x.join)(x.sums + y.sums);
+                if term == NonFiniteTerm::NoiseLoss {
+                    v.mul_scalar(0.1)
+                } else {
+                    v
+                }
+            })
+            .reduce(|p, q| p + q)
+            .unwrap();
+        let want_loss = total.clone().into_scalar::<f32>();
+        let want = GradientsParams::from_grads(total.backward(), &m);
+        close(&gx, &clamped_flat(&m, &want));
+        let got = x.item.loss.into_scalar::<f32>();
+        assert!(
+            (got - want_loss).abs() <= 1e-5 * want_loss.abs(),
+            "{got} vs {want_loss}"
+        );
+        let other = crate::draw::with_stream(12, || TrainStep::step(&m, batch.clone()));
+        assert_ne!(clamped_flat(&m, &other.grads), gx, "the stream must matter");
+    }
+
+    /// A NaN in one half's sums empties the joined step's update and logs it as NaN.
+    #[test]
+    fn a_non_finite_joined_half_empties_the_steps_update() {
+        use crate::step_state::{NonFiniteGuard, NonFinitePolicy};
+        let device = Device::flex().autodiff();
+        let guard = std::sync::Arc::new(NonFiniteGuard::new(
+            NonFinitePolicy::Skip,
+            burn::train::Interrupter::new(),
+        ));
+        let model = clamped(crate::SswnpConfig::baseline(), 0.0, false, &device).with_step_state(
+            crate::step_state::StepState {
+                concurrent_halves: true,
+                guard: Some(guard),
+                ..Default::default()
+            },
+        );
+        let mut scenes = summed_scenes();
+        scenes[4].future[0] = [f32::NAN, 0.0];
+        let batch = crate::SceneBatcher::default().batch_scenes(&scenes, &device);
+        let out = TrainStep::step(&model, batch);
+        assert!(out.grads.is_empty(), "a NaN half must not update the model");
+        assert!(out.item.loss.into_scalar::<f32>().is_nan());
         let batch = crate::SceneBatcher::default().batch_scenes(&summed_scenes(), &device);
         assert!(!TrainStep::step(&model, batch).grads.is_empty());
     }

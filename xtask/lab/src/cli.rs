@@ -264,9 +264,9 @@ pub struct ReproduceCmd {
     #[arg(long)]
     passes: Option<usize>,
     /// Back-propagate the two halves of each pass at the same time, each on its own copy of
-    /// the graph and random stream (graph-tern; `--passes 4 --concurrent-halves` keeps its
-    /// 16-window groups): 1.5× faster on 2 cores, ~40 % more memory, other random draws, so its
-    /// runs get their own folder.
+    /// the graph and random stream (graph-tern: `--passes 4 --concurrent-halves` keeps its
+    /// 16-window groups, 1.5× faster on 2 cores, ~40 % more memory; groupnet, whose loss is
+    /// joined from both halves' sums): other random draws, so its runs get their own folder.
     #[arg(long)]
     concurrent_halves: bool,
     /// Selection rule of training (best.bpk and early stopping): `loss` (the originals') or

@@ -175,19 +175,23 @@ impl ModelVisitor for TrajnetPrepOf {
     }
 }
 
-/// Reads `Predictor::loss_reduction` off a predictor built on the CPU for ETH-UCY's window
-/// (the reduction is a property of the model, not of its data).
-struct SumsOverScenes;
+/// Reads `Predictor::loss_reduction` (`.0`) and `Predictor::splits_loss` (`.1`) off a
+/// predictor built on the CPU for ETH-UCY's window (both are properties of the model, not of
+/// its data).
+struct LossShape;
 
-impl ModelVisitor for SumsOverScenes {
-    type Output = Result<bool>;
-    fn visit<M: Model>(self, spec: &M::Spec) -> Result<bool> {
+impl ModelVisitor for LossShape {
+    type Output = Result<(bool, bool)>;
+    fn visit<M: Model>(self, spec: &M::Spec) -> Result<(bool, bool)> {
         let shape = DataShape {
             t_obs: 8,
             t_pred: 12,
         };
         let p = M::build(spec, shape, &Device::flex())?;
-        Ok(p.loss_reduction() == sswnp::LossReduction::SumOverScenes)
+        Ok((
+            p.loss_reduction() == sswnp::LossReduction::SumOverScenes,
+            p.splits_loss(),
+        ))
     }
 }
 
@@ -234,7 +238,14 @@ pub trait Registry:
     /// predictor's `loss_reduction` says): then a step's scenes may be split into batches whose
     /// gradients are summed without changing the step (`reproduce --passes`).
     fn sums_over_scenes(&self) -> Result<bool> {
-        self.visit(SumsOverScenes)
+        Ok(self.visit(LossShape)?.0)
+    }
+    /// Whether a batch's two halves can be back-propagated at once with the batch's gradients
+    /// (`concurrent_halves`): its loss sums over scenes, or is written as sums over scenes
+    /// (`Predictor::splits_loss`).
+    fn splits_in_halves(&self) -> Result<bool> {
+        let (sums, splits) = self.visit(LossShape)?;
+        Ok(sums || splits)
     }
     /// See [`Model::TRAJNET_PREP`].
     fn trajnet_prep(&self) -> crate::datasource::TrajnetPrep {
@@ -342,6 +353,16 @@ mod tests {
             .collect();
         for (n, s) in &sums {
             assert_eq!(*s, *n == "graph-tern", "{sums:?}");
+        }
+    }
+
+    /// Halves at once are exact for Graph-TERN's summed loss and GroupNet's loss written as
+    /// sums (its KL clamped after the batch mean), and for no other model.
+    #[test]
+    fn halves_split_the_summed_and_the_joined_losses_only() {
+        for n in ModelSpec::names() {
+            let split = ModelSpec::by_name(n).unwrap().splits_in_halves().unwrap();
+            assert_eq!(split, matches!(n, "graph-tern" | "groupnet"), "{n}");
         }
     }
 

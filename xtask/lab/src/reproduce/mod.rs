@@ -305,8 +305,8 @@ mod tests {
         assert!(format!("{e:#}").contains("mean"), "{e:#}");
     }
 
-    /// `--concurrent-halves` turns the step's halves on for a summed loss, in a folder of its
-    /// own (its draws differ), and is refused for a mean.
+    /// `--concurrent-halves` turns the step's halves on for a summed loss or one written as
+    /// sums, in a folder of its own (its draws differ), and is refused for a plain mean.
     #[test]
     fn concurrent_halves_name_their_folder_and_need_a_summed_loss() {
         let halves = Profile {
@@ -339,6 +339,10 @@ mod tests {
         let e = experiment::<ModelSpec>(target("eth-gru").unwrap(), "gru", "eth", "B", 0, &gru)
             .unwrap_err();
         assert!(format!("{e:#}").contains("--concurrent-halves"), "{e:#}");
+        // GroupNet's mean loss is written as sums over scenes: its halves are exact.
+        let e = experiment::<ModelSpec>(target("nba").unwrap(), "groupnet", "nba", "B", 0, &gru)
+            .unwrap();
+        assert!(e.training().concurrent_halves);
     }
 
     #[test]

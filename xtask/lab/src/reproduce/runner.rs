@@ -26,7 +26,8 @@ pub struct Profile {
     /// same step for a model whose loss sums over scenes, with less memory per pass.
     pub passes: Option<usize>,
     /// Back-propagate each pass's two halves at the same time (`concurrent_halves`; models
-    /// whose loss sums over scenes): other random draws than without it, so its own folder.
+    /// whose loss sums over scenes or is written as sums): other random draws than without
+    /// it, so its own folder.
     pub concurrent_halves: bool,
     /// Selection rule of training (None: the model's own, the lowest validation loss); set,
     /// the validation minADE@K is on (K = 20 where the schedule had none), so both rules'
@@ -235,11 +236,11 @@ pub fn experiment<R: Registry>(
         training.grad_accumulation = n;
     }
     if p.concurrent_halves {
-        if !exp.model.sums_over_scenes()? {
+        if !exp.model.splits_in_halves()? {
             bail!(
                 "--concurrent-halves: {model}'s loss is a mean over the batch, so the halves' \
                  gradients would not add up to the batch's; only models whose loss sums over \
-                 scenes (graph-tern) take it"
+                 scenes or is written as sums over scenes (graph-tern, groupnet) take it"
             );
         }
         training.concurrent_halves = true;
