@@ -147,13 +147,24 @@ impl DecomposeBlockConfig {
     }
 }
 
-/// Repeats each row `s` times (agent-major).
-fn repeat_rows(x: Tensor<2>, s: usize) -> Tensor<2> {
+/// Repeats each agent's row `s` times (agent-major: row `a·s + j`).
+pub(super) fn repeat_rows(x: Tensor<2>, s: usize) -> Tensor<2> {
     if s == 1 {
         return x;
     }
     let [a, d] = x.dims();
     x.unsqueeze_dim::<3>(1).repeat_dim(1, s).reshape([a * s, d])
+}
+
+/// [`repeat_rows`] for `[A, T, 2]` tensors.
+pub(super) fn repeat_rows3(x: Tensor<3>, s: usize) -> Tensor<3> {
+    if s == 1 {
+        return x;
+    }
+    let [a, t, c] = x.dims();
+    x.unsqueeze_dim::<4>(1)
+        .repeat_dim(1, s)
+        .reshape([a * s, t, c])
 }
 
 /// The first layer of a decoder MLP on `e = concat(past_feature, z, h)`, computed as
@@ -183,30 +194,38 @@ fn pf_projection(mlp: &Mlp, pf: Tensor<2>) -> Tensor<2> {
 }
 
 impl DecomposeBlock {
+    /// `d = x_true − x̂_prev` has one row per decoded row (`R = A·s`), or one per agent when
+    /// it is the same for an agent's `s` rows (the first block, whose `x̂_prev` is 0): the
+    /// convolution and the GRU then run on `A` rows and their state is repeated, the same
+    /// values as on `A·s` rows at a twentieth of the work for GroupNet's 20 samples.
+    ///
     /// # Shapes
-    /// - `x_true`, `x_hat`: `[R, T_p, 2]` with `R = A·s` rows, agent-major;
-    ///   `past_feature`: `[A, D]` (one row per agent); `z`: `[R, Z]`
+    /// - `d`: `[R, T_p, 2]` or `[A, T_p, 2]`, agent-major; `past_feature`: `[A, D]` (one row
+    ///   per agent); `z`: `[R, Z]` with `R = A·s`
     /// - returns `(x̂ [R, T_p, 2], ŷ [R, T_f, 2])`; the conditioning vector is
     ///   `c = concat(past_feature, z)` and the MLPs read `concat(c, h_gru)`.
     pub fn forward(
         &self,
-        x_true: Tensor<3>,
-        x_hat: Tensor<3>,
+        d: Tensor<3>,
         past_feature: Tensor<2>,
         z: Tensor<2>,
         s: usize,
     ) -> (Tensor<3>, Tensor<3>) {
-        let [r, t, _] = x_true.dims();
-        let d = x_true - x_hat;
+        let [rd, t, _] = d.dims();
+        let r = z.dims()[0];
         // Zero padding of one step on each side, then the 3-step windows.
-        let zero = Tensor::<3>::zeros([r, 1, 2], &d.device());
+        let zero = Tensor::<3>::zeros([rd, 1, 2], &d.device());
         let padded = Tensor::cat(vec![zero.clone(), d, zero], 1); // [R, T+2, 2]
         let taps: Vec<Tensor<3>> = (0..CONV_KERNEL)
-            .map(|k| padded.clone().slice([0..r, k..k + t, 0..2]))
+            .map(|k| padded.clone().slice([0..rd, k..k + t, 0..2]))
             .collect();
-        let windows = Tensor::stack::<4>(taps, 3).reshape([r, t, 2 * CONV_KERNEL]); // c·3 + k
+        let windows = Tensor::stack::<4>(taps, 3).reshape([rd, t, 2 * CONV_KERNEL]); // c·3 + k
         let embed = relu(linear_rows(&self.conv_past, windows)); // [R, T, 32]
-        let state = self.encoder_past.last_state(embed); // [R, 96]
+        let mut state = self.encoder_past.last_state(embed); // [R, 96]
+        if rd != r {
+            assert_eq!(rd * s, r, "d has one row per agent or one per decoded row");
+            state = repeat_rows(state, s);
+        }
         let hx = first_layer(
             &self.decoder_x,
             pf_projection(&self.decoder_x, past_feature.clone()),
@@ -272,8 +291,8 @@ impl Decoder {
     ///
     /// # Shapes
     /// - `past_feature`: `[A, D]`; `z`: `[A·s, Z]` agent-major (the conditioning vector of row
-    ///   `a·s + j` is `concat(past_feature[a], z[a·s + j])`); `x_true`: `[A·s, T_p, 2]` (the
-    ///   absolute observed past); `anchor`: `[A·s, 1, 2]`
+    ///   `a·s + j` is `concat(past_feature[a], z[a·s + j])`); `x_true`: `[A, T_p, 2]` (the
+    ///   absolute observed past, one row per agent); `anchor`: `[A·s, 1, 2]`
     /// - returns `(prediction [A·s, T_f, 2] absolute, reconstruction [A·s, T_p, 2])`
     pub fn forward(
         &self,
@@ -283,12 +302,19 @@ impl Decoder {
         x_true: Tensor<3>,
         anchor: Tensor<3>,
     ) -> (Tensor<3>, Tensor<3>) {
-        let mut x_hat = x_true.zeros_like();
+        // The first block's `x̂_prev` is 0, so its `d` is each agent's own past (one row per
+        // agent); the later blocks' differ per sample.
+        let rows = repeat_rows3(x_true.clone(), s);
+        let mut x_hat: Option<Tensor<3>> = None;
         let mut pred: Option<Tensor<3>> = None;
         let mut rec: Option<Tensor<3>> = None;
         for block in &self.decompose {
-            let (xh, yh) = block.forward(x_true.clone(), x_hat, past_feature.clone(), z.clone(), s);
-            x_hat = xh.clone();
+            let d = match x_hat {
+                None => x_true.clone(),
+                Some(x_hat) => rows.clone() - x_hat,
+            };
+            let (xh, yh) = block.forward(d, past_feature.clone(), z.clone(), s);
+            x_hat = Some(xh.clone());
             pred = Some(match pred {
                 None => yh,
                 Some(p) => p + yh,
@@ -307,6 +333,42 @@ impl Decoder {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A block fed one row of `d` per agent gives what it gives fed that row repeated for each
+    /// of the agent's samples, in its outputs and in its weights' gradients.
+    #[test]
+    fn a_shared_past_difference_runs_once_per_agent() {
+        let device = Device::flex().autodiff();
+        device.seed(3);
+        let block = DecomposeBlockConfig::new(5, 10, 288).init(&device);
+        let (a, s) = (3, 4);
+        let d = Tensor::<3>::random([a, 5, 2], burn::tensor::Distribution::Default, &device);
+        let pf = Tensor::<2>::random([a, 256], burn::tensor::Distribution::Default, &device);
+        let z = Tensor::<2>::random([a * s, 32], burn::tensor::Distribution::Default, &device);
+        let run = |d: Tensor<3>| {
+            let (xh, yh) = block.forward(d, pf.clone(), z.clone(), s);
+            let loss = xh.clone().sum() + yh.clone().powi_scalar(2).sum();
+            let g = loss.backward();
+            let w = block.encoder_past.hh.weight.val().grad(&g).unwrap();
+            let flat = |t: Tensor<3>| t.into_data().iter::<f32>().collect::<Vec<_>>();
+            (
+                flat(xh),
+                flat(yh),
+                w.into_data().iter::<f32>().collect::<Vec<_>>(),
+            )
+        };
+        let once = run(d.clone());
+        let each = run(repeat_rows3(d, s));
+        let close = |x: &[f32], y: &[f32]| {
+            assert_eq!(x.len(), y.len());
+            let scale = y.iter().fold(0f32, |m, v| m.max(v.abs())).max(1e-12);
+            let diff = x.iter().zip(y).fold(0f32, |m, (p, q)| m.max((p - q).abs()));
+            assert!(diff <= 1e-5 * scale, "max diff {diff} of scale {scale}");
+        };
+        close(&once.0, &each.0);
+        close(&once.1, &each.1);
+        close(&once.2, &each.2);
+    }
 
     /// Against Burn's `tanh` over the range a GRU gate sees and beyond, and exact at the
     /// saturated ends.

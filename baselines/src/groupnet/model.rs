@@ -9,7 +9,7 @@ use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 pub use sswnp::DecoderAnchor;
 
-use super::decoder::{Decoder, DecoderConfig};
+use super::decoder::{Decoder, DecoderConfig, repeat_rows, repeat_rows3};
 use super::draws::Draws;
 use super::encoder::{TrajectoryEncoder, TrajectoryEncoderConfig, with_velocity};
 use super::mlp::linear_zero_bias;
@@ -240,26 +240,6 @@ impl GroupNet {
         }
     }
 
-    /// Repeats each agent's row `s` times (agent-major: row `a·s + j`).
-    fn repeat2(x: Tensor<2>, s: usize) -> Tensor<2> {
-        if s == 1 {
-            return x;
-        }
-        let [a, d] = x.dims();
-        x.unsqueeze_dim::<3>(1).repeat_dim(1, s).reshape([a * s, d])
-    }
-
-    /// [`Self::repeat2`] for `[A, T, 2]` tensors.
-    fn repeat3(x: Tensor<3>, s: usize) -> Tensor<3> {
-        if s == 1 {
-            return x;
-        }
-        let [a, t, d] = x.dims();
-        x.unsqueeze_dim::<4>(1)
-            .repeat_dim(1, s)
-            .reshape([a * s, t, d])
-    }
-
     /// Decodes `s` latent rows per agent.
     ///
     /// # Shapes
@@ -275,8 +255,8 @@ impl GroupNet {
             f.past_feature.clone(),
             z,
             s,
-            Self::repeat3(f.past.clone(), s),
-            Self::repeat3(f.anchor.clone(), s),
+            f.past.clone(),
+            repeat_rows3(f.anchor.clone(), s),
         )
     }
 
@@ -286,7 +266,7 @@ impl GroupNet {
     /// - returns `[B·N, k, T_f, 2]`
     pub fn sample(&self, f: &GroupNetFeatures, k: usize, draws: &mut impl Draws) -> Tensor<4> {
         let a = f.scenes * f.agents;
-        let prior = self.prior(Self::repeat2(f.past_feature.clone(), k));
+        let prior = self.prior(repeat_rows(f.past_feature.clone(), k));
         let z = prior.rsample(draws);
         let (pred, _) = self.decode_latent(f, z, k);
         pred.reshape([a, k, self.settings.future_len, 2])
