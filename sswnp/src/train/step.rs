@@ -139,16 +139,19 @@ impl<P: Predictor> Sswnp<P> {
         }
     }
 
-    /// [`Self::backward_parts`] of the batch's two halves at the same time, on Rayon's pool,
-    /// each on its own fork of the module (its own autodiff graph) and drawing from its own
-    /// stream ([`crate::draw::with_stream`], keyed by two seeds taken in order from the
-    /// device's stream), so the numbers do not depend on how the threads interleave.
+    /// `each` on the batch's two halves at the same time, on Rayon's pool, each half on its
+    /// own fork of the module (its own autodiff graph) and drawing from its own stream
+    /// ([`crate::draw::with_stream`], keyed by two seeds taken in order from the device's
+    /// stream), so the numbers do not depend on how the threads interleave; each result comes
+    /// back with the module it ran on.
     ///
     /// Why: a step of a model with many small operations (Graph-TERN's) keeps one core busy
-    /// and the other waiting much of the time; two independent halves fill both. Exact for a
-    /// loss that sums over scenes (the gradients and logged losses of the halves add up to the
-    /// batch's), which is the only case the step uses it for.
-    fn backward_in_halves(&self, batch: SceneBatch) -> Backward {
+    /// and the other waiting much of the time; two independent halves fill both.
+    fn on_halves<T: Send>(
+        &self,
+        batch: SceneBatch,
+        each: impl Fn(&Self, SceneBatch) -> T + Sync,
+    ) -> [(T, Self); 2] {
         let device = batch.observed.past.device();
         let (first, second) = batch.split_at(batch.scenes().div_ceil(2));
         let seeds = [
@@ -158,10 +161,30 @@ impl<P: Predictor> Sswnp<P> {
         // Moved into the closures (a predictor need not be `Sync`); the fork keeps the
         // parameter ids, so both halves' gradients land on this module's parameters.
         let (this, other) = (self.clone(), self.clone().fork(&device));
+        let each = &each;
         let (a, b) = rayon::join(
-            move || crate::draw::with_stream(seeds[0], || this.backward_parts(first)),
-            move || crate::draw::with_stream(seeds[1], || other.backward_parts(second)),
+            move || {
+                (
+                    crate::draw::with_stream(seeds[0], || each(&this, first)),
+                    this,
+                )
+            },
+            move || {
+                (
+                    crate::draw::with_stream(seeds[1], || each(&other, second)),
+                    other,
+                )
+            },
         );
+        [a, b]
+    }
+
+    /// [`Self::backward_parts`] of the batch's two halves at the same time
+    /// ([`Self::on_halves`]). Exact for a loss that sums over scenes (the gradients and logged
+    /// losses of the halves add up to the batch's), which is the only case the step uses it
+    /// for.
+    fn backward_in_halves(&self, batch: SceneBatch) -> Backward {
+        let [(a, _), (b, _)] = self.on_halves(batch, |m, half| m.backward_parts(half));
         let mut acc = GradientsAccumulator::<Self>::new();
         acc.accumulate(self, a.grads);
         acc.accumulate(self, b.grads);
@@ -191,7 +214,7 @@ impl<P: Predictor> Sswnp<P> {
         }
     }
 
-    /// The two halves of the batch at the same time, as [`Self::backward_in_halves`], for a
+    /// The two halves of the batch at the same time ([`Self::on_halves`]), for a
     /// model whose loss is a function of sums over scenes ([`Predictor::loss_sums`]; a mean,
     /// or GroupNet's KL clamped after the batch mean), exactly: the halves' forward passes run
     /// at once and return their sums `s_h`; the sums of the batch `S = s_1 + s_2` are joined
@@ -202,26 +225,7 @@ impl<P: Predictor> Sswnp<P> {
     fn backward_joined_halves(&self, batch: SceneBatch) -> Backward {
         let (lambda, per_view) = (self.settings().lambda, self.settings().per_view());
         let device = batch.observed.past.device();
-        let (first, second) = batch.split_at(batch.scenes().div_ceil(2));
-        let seeds = [
-            crate::draw::device_seed(&device),
-            crate::draw::device_seed(&device),
-        ];
-        let (this, other) = (self.clone(), self.clone().fork(&device));
-        let ((a, this), (b, other)) = rayon::join(
-            move || {
-                (
-                    crate::draw::with_stream(seeds[0], || this.sums_by_view(first)),
-                    this,
-                )
-            },
-            move || {
-                (
-                    crate::draw::with_stream(seeds[1], || other.sums_by_view(second)),
-                    other,
-                )
-            },
-        );
+        let [(a, this), (b, other)] = self.on_halves(batch, |m, half| m.sums_by_view(half));
         let (a, b) = (terms_of(a), terms_of(b));
         let kinds: Vec<NonFiniteTerm> = a.iter().map(|(t, _)| *t).collect();
         assert_eq!(
