@@ -574,17 +574,47 @@ mod tests {
         assert!((got - 18f32.sqrt()).abs() < 1e-5, "{got}");
     }
 
-    /// A linear model whose loss sums over scenes, with (optionally) a term drawn through
-    /// [`crate::draw`], so that the halves' streams show in its gradients.
+    /// A linear model with (optionally) a term drawn through [`crate::draw`], so that the
+    /// halves' streams show in its gradients. Its loss is the squared error summed over
+    /// scenes, or with a `floor` the mean over the batch's real coordinates clamped from below
+    /// (the shape of GroupNet's KL term), written as [`LossSums`].
     #[derive(Module, Debug)]
     struct Summed {
         enc: Linear,
         #[module(skip)]
         draws: bool,
+        #[module(skip)]
+        floor: Option<f64>,
     }
 
     #[derive(Clone)]
     struct SummedF(Tensor<3>);
+
+    impl Summed {
+        /// `[squared error, real coordinates]` and the loss of them.
+        fn sums(&self, f: &SummedF, t: &crate::Target) -> LossSums {
+            let [s, a, _] = f.0.dims();
+            // Padding agents are masked out, so the loss does not depend on the pad width.
+            let mask = t.future_mask.clone().unsqueeze_dim::<4>(3);
+            let pred = f.0.clone().reshape([s, a, 3, 2]) * mask.clone();
+            let mut se = (pred.clone() - t.future.clone() * mask.clone())
+                .square()
+                .sum();
+            if self.draws {
+                let eps = crate::draw::standard_normal([s, a, 3, 2], &pred.device());
+                se = se + (pred * eps).sum().mul_scalar(0.1);
+            }
+            let count = mask.sum().mul_scalar(2.0);
+            let floor = self.floor;
+            LossSums::new(Tensor::cat(vec![se, count], 0), move |s| {
+                let se = s.clone().narrow(0, 0, 1);
+                match floor {
+                    None => se,
+                    Some(floor) => (se / s.narrow(0, 1, 1)).clamp_min(floor),
+                }
+            })
+        }
+    }
 
     impl Predictor for Summed {
         type Features = SummedF;
@@ -603,21 +633,19 @@ mod tests {
             f.0.clone().reshape([s, a, 1, 3, 2]).repeat_dim(2, k)
         }
         fn loss(&self, f: &SummedF, t: &crate::Target) -> Tensor<1> {
-            let [s, a, _] = f.0.dims();
-            // Padding agents are masked out, so the loss does not depend on the pad width.
-            let mask = t.future_mask.clone().unsqueeze_dim::<4>(3);
-            let pred = f.0.clone().reshape([s, a, 3, 2]) * mask.clone();
-            let mut loss = (pred.clone() - t.future.clone() * mask.clone())
-                .square()
-                .sum();
-            if self.draws {
-                let eps = crate::draw::standard_normal([s, a, 3, 2], &pred.device());
-                loss = loss + (pred * eps).sum().mul_scalar(0.1);
-            }
-            loss
+            self.sums(f, t).loss()
         }
         fn loss_reduction(&self) -> LossReduction {
-            LossReduction::SumOverScenes
+            match self.floor {
+                None => LossReduction::SumOverScenes,
+                Some(_) => LossReduction::Mean,
+            }
+        }
+        fn loss_sums(&self, f: &SummedF, t: &crate::Target) -> Option<LossSums> {
+            self.floor.map(|_| self.sums(f, t))
+        }
+        fn splits_loss(&self) -> bool {
+            self.floor.is_some()
         }
     }
 
@@ -640,6 +668,7 @@ mod tests {
         let p = Summed {
             enc: LinearConfig::new(8, 6).init(device),
             draws,
+            floor: None,
         };
         crate::SswnpConfig::new(0.05, 0.1)
             .init(p, 4, device)
@@ -753,87 +782,14 @@ mod tests {
         assert!(!TrainStep::step(&model, batch).grads.is_empty());
     }
 
-    /// A linear model whose loss is a clamped mean over the batch's real coordinates (the
-    /// shape of GroupNet's KL term), written as [`LossSums`], with an optional drawn term.
-    #[derive(Module, Debug)]
-    struct Clamped {
-        enc: Linear,
-        #[module(skip)]
-        floor: f64,
-        #[module(skip)]
-        draws: bool,
-    }
-
-    impl Clamped {
-        fn sums(&self, f: &SummedF, t: &crate::Target) -> LossSums {
-            let [s, a, _] = f.0.dims();
-            let mask = t.future_mask.clone().unsqueeze_dim::<4>(3);
-            let pred = f.0.clone().reshape([s, a, 3, 2]) * mask.clone();
-            let mut se = (pred.clone() - t.future.clone() * mask.clone())
-                .square()
-                .sum();
-            if self.draws {
-                let eps = crate::draw::standard_normal([s, a, 3, 2], &pred.device());
-                se = se + (pred * eps).sum().mul_scalar(0.1);
-            }
-            let count = mask.sum().mul_scalar(2.0);
-            let floor = self.floor;
-            LossSums::new(Tensor::cat(vec![se, count], 0), move |s| {
-                (s.clone().narrow(0, 0, 1) / s.narrow(0, 1, 1)).clamp_min(floor)
-            })
-        }
-    }
-
-    impl Predictor for Clamped {
-        type Features = SummedF;
-        fn feature_dim(&self) -> usize {
-            6
-        }
-        fn encode(&self, o: &crate::Observed) -> SummedF {
-            let [s, a, t, _] = o.dims();
-            SummedF(self.enc.forward(o.past.clone().reshape([s, a, t * 2])))
-        }
-        fn agent_features(&self, f: &SummedF) -> Tensor<3> {
-            f.0.clone()
-        }
-        fn decode(&self, f: &SummedF, k: usize) -> Tensor<5> {
-            let [s, a, _] = f.0.dims();
-            f.0.clone().reshape([s, a, 1, 3, 2]).repeat_dim(2, k)
-        }
-        fn loss(&self, f: &SummedF, t: &crate::Target) -> Tensor<1> {
-            self.sums(f, t).loss()
-        }
-        fn loss_sums(&self, f: &SummedF, t: &crate::Target) -> Option<LossSums> {
-            Some(self.sums(f, t))
-        }
-        fn splits_loss(&self) -> bool {
-            true
-        }
-    }
-
-    fn clamped(
-        cfg: crate::SswnpConfig,
-        floor: f64,
-        draws: bool,
-        device: &Device,
-    ) -> Sswnp<Clamped> {
+    fn clamped(cfg: crate::SswnpConfig, floor: f64, draws: bool, device: &Device) -> Sswnp<Summed> {
         device.seed(5);
-        let p = Clamped {
+        let p = Summed {
             enc: LinearConfig::new(8, 6).init(device),
-            floor,
             draws,
+            floor: Some(floor),
         };
         cfg.init(p, 4, device).unwrap()
-    }
-
-    fn clamped_flat(model: &Sswnp<Clamped>, g: &GradientsParams) -> Vec<f32> {
-        let enc = &model.predictor.enc;
-        let w = g.get::<2>(enc.weight.id).unwrap().into_data();
-        let b = g
-            .get::<1>(enc.bias.as_ref().unwrap().id)
-            .unwrap()
-            .into_data();
-        [w, b].iter().flat_map(|d| d.iter::<f32>()).collect()
     }
 
     fn halves_on<P: Predictor>(m: Sswnp<P>) -> Sswnp<P> {
@@ -850,7 +806,7 @@ mod tests {
         let device = Device::flex().autodiff();
         let batch = crate::SceneBatcher::default().batch_scenes(&summed_scenes(), &device);
         let (first, second) = batch.clone().split_at(3);
-        let own = |m: &Sswnp<Clamped>, b: SceneBatch| {
+        let own = |m: &Sswnp<Summed>, b: SceneBatch| {
             let f = m.predictor.encode(&b.observed);
             let s = m.predictor.sums(&f, &b.target).sums.into_data();
             let s: Vec<f32> = s.iter::<f32>().collect();
@@ -872,7 +828,7 @@ mod tests {
         let two = halves_on(one.clone());
         let a = TrainStep::step(&one, batch.clone());
         let b = TrainStep::step(&two, batch);
-        close(&clamped_flat(&two, &b.grads), &clamped_flat(&one, &a.grads));
+        close(&flat(&two, &b.grads), &flat(&one, &a.grads));
         let (la, lb) = (
             a.item.loss.into_scalar::<f32>(),
             b.item.loss.into_scalar::<f32>(),
@@ -899,12 +855,8 @@ mod tests {
         let batch = crate::SceneBatcher::default().batch_scenes(&summed_scenes(), &device);
         let run = || crate::draw::with_stream(11, || TrainStep::step(&m, batch.clone()));
         let (x, y) = (run(), run());
-        let gx = clamped_flat(&m, &x.grads);
-        assert_eq!(
-            gx,
-            clamped_flat(&m, &y.grads),
-            "the step must repeat exactly"
-        );
+        let gx = flat(&m, &x.grads);
+        assert_eq!(gx, flat(&m, &y.grads), "the step must repeat exactly");
         let seeds = crate::draw::with_stream(11, || {
             [
                 crate::draw::device_seed(&device),
@@ -931,14 +883,14 @@ mod tests {
             .unwrap();
         let want_loss = total.clone().into_scalar::<f32>();
         let want = GradientsParams::from_grads(total.backward(), &m);
-        close(&gx, &clamped_flat(&m, &want));
+        close(&gx, &flat(&m, &want));
         let got = x.item.loss.into_scalar::<f32>();
         assert!(
             (got - want_loss).abs() <= 1e-5 * want_loss.abs(),
             "{got} vs {want_loss}"
         );
         let other = crate::draw::with_stream(12, || TrainStep::step(&m, batch.clone()));
-        assert_ne!(clamped_flat(&m, &other.grads), gx, "the stream must matter");
+        assert_ne!(flat(&m, &other.grads), gx, "the stream must matter");
     }
 
     /// A NaN in one half's sums empties the joined step's update and logs it as NaN.
