@@ -107,6 +107,19 @@ struct Backward {
     ss: Vec<Tensor<1>>,
 }
 
+impl Backward {
+    /// No update, and nothing logged but NaN, after the non-finite term `bad`.
+    fn empty(bad: NonFiniteTerm) -> Self {
+        Self {
+            grads: GradientsParams::new(),
+            bad: Some(bad),
+            clean: None,
+            noisy: None,
+            ss: Vec::new(),
+        }
+    }
+}
+
 impl<P: Predictor> Sswnp<P> {
     /// Back-propagates `L_total` of `batch` part by part ([`Sswnp::train_by_view`]).
     fn backward_parts(&self, batch: SceneBatch) -> Backward {
@@ -192,21 +205,14 @@ impl<P: Predictor> Sswnp<P> {
             (Some(x), Some(y)) => Some(x + y),
             (x, y) => x.or(y),
         };
-        let bad = a.bad.or(b.bad);
-        if bad.is_some() {
+        if let Some(bad) = a.bad.or(b.bad) {
             // A non-finite half empties the step's update and logs as NaN, as a non-finite
             // part does.
-            return Backward {
-                grads: GradientsParams::new(),
-                bad,
-                clean: None,
-                noisy: None,
-                ss: Vec::new(),
-            };
+            return Backward::empty(bad);
         }
         Backward {
             grads: acc.grads(),
-            bad,
+            bad: None,
             clean: add(a.clean, b.clean),
             noisy: add(a.noisy, b.noisy),
             // The step sums the terms it is given.
@@ -277,15 +283,9 @@ impl<P: Predictor> Sswnp<P> {
                 .zip(&read)
                 .find_map(|(t, x)| (!x.is_finite()).then_some(t))
         });
-        if bad.is_some() {
+        if let Some(bad) = bad {
             // No backward pass through a NaN: the step's update is empty.
-            return Backward {
-                grads: GradientsParams::new(),
-                bad,
-                clean: None,
-                noisy: None,
-                ss: Vec::new(),
-            };
+            return Backward::empty(bad);
         }
         let grads = total.backward();
         let weights: Vec<Tensor<1>> = leaves
@@ -707,20 +707,43 @@ mod tests {
                 .init(m.predictor, 4, &device)
                 .unwrap()
         };
-        let one = baseline(whole.clone());
-        let two = baseline(whole).with_step_state(crate::step_state::StepState {
-            concurrent_halves: true,
-            ..Default::default()
-        });
         let batch = crate::SceneBatcher::default().batch_scenes(&summed_scenes(), &device);
-        let a = TrainStep::step(&one, batch.clone());
+        halves_match_one_pass(&baseline(whole), batch);
+    }
+
+    /// Asserts that `one`'s step in two halves gives its one-pass gradients and loss, to
+    /// 1e-5 relative; returns the loss.
+    fn halves_match_one_pass(one: &Sswnp<Summed>, batch: SceneBatch) -> f32 {
+        let two = halves_on(one.clone());
+        let a = TrainStep::step(one, batch.clone());
         let b = TrainStep::step(&two, batch);
-        close(&flat(&two, &b.grads), &flat(&one, &a.grads));
+        close(&flat(&two, &b.grads), &flat(one, &a.grads));
         let (la, lb) = (
             a.item.loss.into_scalar::<f32>(),
             b.item.loss.into_scalar::<f32>(),
         );
         assert!((la - lb).abs() <= 1e-5 * la.abs(), "{la} vs {lb}");
+        la
+    }
+
+    /// The step of `m` under stream 11, checked to repeat exactly: its output, its flat
+    /// gradients, and the two seeds its halves draw from.
+    fn step_in_stream(
+        m: &Sswnp<Summed>,
+        batch: &SceneBatch,
+        device: &Device,
+    ) -> (TrainOutput<SswnpOutput>, Vec<f32>, [u64; 2]) {
+        let run = || crate::draw::with_stream(11, || TrainStep::step(m, batch.clone()));
+        let (x, y) = (run(), run());
+        let gx = flat(m, &x.grads);
+        assert_eq!(gx, flat(m, &y.grads), "the step must repeat exactly");
+        let seeds = crate::draw::with_stream(11, || {
+            [
+                crate::draw::device_seed(device),
+                crate::draw::device_seed(device),
+            ]
+        });
+        (x, gx, seeds)
     }
 
     /// With draws (SSWNP's noise and the model's own), each half draws from its own stream,
@@ -732,16 +755,7 @@ mod tests {
         let two = summed(true, true, &device);
         let one = two.clone().with_step_state(Default::default());
         let batch = crate::SceneBatcher::default().batch_scenes(&summed_scenes(), &device);
-        let run = || crate::draw::with_stream(11, || TrainStep::step(&two, batch.clone()));
-        let (x, y) = (run(), run());
-        let gx = flat(&two, &x.grads);
-        assert_eq!(gx, flat(&two, &y.grads), "the step must repeat exactly");
-        let seeds = crate::draw::with_stream(11, || {
-            [
-                crate::draw::device_seed(&device),
-                crate::draw::device_seed(&device),
-            ]
-        });
+        let (_, gx, seeds) = step_in_stream(&two, &batch, &device);
         let (first, second) = batch.split_at(3);
         let ga = crate::draw::with_stream(seeds[0], || TrainStep::step(&one, first));
         let gb = crate::draw::with_stream(seeds[1], || TrainStep::step(&one, second));
@@ -761,25 +775,31 @@ mod tests {
     fn a_non_finite_half_empties_the_steps_update() {
         use crate::step_state::{NonFiniteGuard, NonFinitePolicy};
         let device = Device::flex().autodiff();
-        let guard = std::sync::Arc::new(NonFiniteGuard::new(
-            NonFinitePolicy::Skip,
-            burn::train::Interrupter::new(),
-        ));
-        let model = summed(false, true, &device).with_step_state(crate::step_state::StepState {
-            concurrent_halves: true,
-            guard: Some(guard),
-            ..Default::default()
-        });
-        let mut scenes = summed_scenes();
-        // The last scene falls in the second half.
-        scenes[4].future[0] = [f32::NAN, 0.0];
-        let batch = crate::SceneBatcher::default().batch_scenes(&scenes, &device);
-        let out = TrainStep::step(&model, batch);
-        assert!(out.grads.is_empty(), "a NaN half must not update the model");
-        assert!(out.item.loss.into_scalar::<f32>().is_nan());
-        // Without the NaN the same step does update.
-        let batch = crate::SceneBatcher::default().batch_scenes(&summed_scenes(), &device);
-        assert!(!TrainStep::step(&model, batch).grads.is_empty());
+        // Summed halves, and joined ones (the NaN is then in the second half's sums).
+        for model in [
+            summed(false, true, &device),
+            clamped(crate::SswnpConfig::baseline(), 0.0, false, &device),
+        ] {
+            let guard = std::sync::Arc::new(NonFiniteGuard::new(
+                NonFinitePolicy::Skip,
+                burn::train::Interrupter::new(),
+            ));
+            let model = model.with_step_state(crate::step_state::StepState {
+                concurrent_halves: true,
+                guard: Some(guard),
+                ..Default::default()
+            });
+            let mut scenes = summed_scenes();
+            // The last scene falls in the second half.
+            scenes[4].future[0] = [f32::NAN, 0.0];
+            let batch = crate::SceneBatcher::default().batch_scenes(&scenes, &device);
+            let out = TrainStep::step(&model, batch);
+            assert!(out.grads.is_empty(), "a NaN half must not update the model");
+            assert!(out.item.loss.into_scalar::<f32>().is_nan());
+            // Without the NaN the same step does update.
+            let batch = crate::SceneBatcher::default().batch_scenes(&summed_scenes(), &device);
+            assert!(!TrainStep::step(&model, batch).grads.is_empty());
+        }
     }
 
     fn clamped(cfg: crate::SswnpConfig, floor: f64, draws: bool, device: &Device) -> Sswnp<Summed> {
@@ -825,15 +845,7 @@ mod tests {
             "{ma} {mb} {whole_mean} {floor}"
         );
         let one = clamped(crate::SswnpConfig::baseline(), floor, false, &device);
-        let two = halves_on(one.clone());
-        let a = TrainStep::step(&one, batch.clone());
-        let b = TrainStep::step(&two, batch);
-        close(&flat(&two, &b.grads), &flat(&one, &a.grads));
-        let (la, lb) = (
-            a.item.loss.into_scalar::<f32>(),
-            b.item.loss.into_scalar::<f32>(),
-        );
-        assert!((la - lb).abs() <= 1e-5 * la.abs(), "{la} vs {lb}");
+        let la = halves_match_one_pass(&one, batch);
         assert!(
             f64::from(la) > floor,
             "the whole batch's mean is above the floor"
@@ -853,16 +865,7 @@ mod tests {
             &device,
         ));
         let batch = crate::SceneBatcher::default().batch_scenes(&summed_scenes(), &device);
-        let run = || crate::draw::with_stream(11, || TrainStep::step(&m, batch.clone()));
-        let (x, y) = (run(), run());
-        let gx = flat(&m, &x.grads);
-        assert_eq!(gx, flat(&m, &y.grads), "the step must repeat exactly");
-        let seeds = crate::draw::with_stream(11, || {
-            [
-                crate::draw::device_seed(&device),
-                crate::draw::device_seed(&device),
-            ]
-        });
+        let (x, gx, seeds) = step_in_stream(&m, &batch, &device);
         // The reference: both halves' sums in one graph, added per term, joined, weighted
         // (per view 1, λ on L_ss), one backward pass.
         let (first, second) = batch.clone().split_at(3);
@@ -891,31 +894,5 @@ mod tests {
         );
         let other = crate::draw::with_stream(12, || TrainStep::step(&m, batch.clone()));
         assert_ne!(flat(&m, &other.grads), gx, "the stream must matter");
-    }
-
-    /// A NaN in one half's sums empties the joined step's update and logs it as NaN.
-    #[test]
-    fn a_non_finite_joined_half_empties_the_steps_update() {
-        use crate::step_state::{NonFiniteGuard, NonFinitePolicy};
-        let device = Device::flex().autodiff();
-        let guard = std::sync::Arc::new(NonFiniteGuard::new(
-            NonFinitePolicy::Skip,
-            burn::train::Interrupter::new(),
-        ));
-        let model = clamped(crate::SswnpConfig::baseline(), 0.0, false, &device).with_step_state(
-            crate::step_state::StepState {
-                concurrent_halves: true,
-                guard: Some(guard),
-                ..Default::default()
-            },
-        );
-        let mut scenes = summed_scenes();
-        scenes[4].future[0] = [f32::NAN, 0.0];
-        let batch = crate::SceneBatcher::default().batch_scenes(&scenes, &device);
-        let out = TrainStep::step(&model, batch);
-        assert!(out.grads.is_empty(), "a NaN half must not update the model");
-        assert!(out.item.loss.into_scalar::<f32>().is_nan());
-        let batch = crate::SceneBatcher::default().batch_scenes(&summed_scenes(), &device);
-        assert!(!TrainStep::step(&model, batch).grads.is_empty());
     }
 }
