@@ -211,6 +211,23 @@ impl DecomposeBlock {
         z: Tensor<2>,
         s: usize,
     ) -> (Tensor<3>, Tensor<3>) {
+        let (xh, yh) = self.forward_with(d, past_feature, z, s, true);
+        (xh.expect("asked for"), yh)
+    }
+
+    /// [`Self::forward`], with the reconstruction `x̂` (the `decoder_x` MLP) only when `past`:
+    /// the last block's is part of the loss's `L_rec` and nothing else, so sampling skips it.
+    ///
+    /// # Shapes
+    /// - as [`Self::forward`]
+    pub fn forward_with(
+        &self,
+        d: Tensor<3>,
+        past_feature: Tensor<2>,
+        z: Tensor<2>,
+        s: usize,
+        past: bool,
+    ) -> (Option<Tensor<3>>, Tensor<3>) {
         let [rd, t, _] = d.dims();
         let r = z.dims()[0];
         // Zero padding of one step on each side, then the 3-step windows.
@@ -226,28 +243,18 @@ impl DecomposeBlock {
             assert_eq!(rd * s, r, "d has one row per agent or one per decoded row");
             state = repeat_rows(state, s);
         }
-        let hx = first_layer(
-            &self.decoder_x,
-            pf_projection(&self.decoder_x, past_feature.clone()),
-            z.clone(),
-            state.clone(),
-            s,
-        );
-        let hy = first_layer(
-            &self.decoder_y,
-            pf_projection(&self.decoder_y, past_feature),
-            z,
-            state,
-            s,
-        );
-        let xh = self
-            .decoder_x
-            .forward_after_first(hx)
-            .reshape([r, self.past_len, 2]);
-        let yh = self
-            .decoder_y
-            .forward_after_first(hy)
-            .reshape([r, self.future_len, 2]);
+        let mlp = |m: &Mlp, out: usize| {
+            let h = first_layer(
+                m,
+                pf_projection(m, past_feature.clone()),
+                z.clone(),
+                state.clone(),
+                s,
+            );
+            m.forward_after_first(h).reshape([r, out, 2])
+        };
+        let xh = past.then(|| mlp(&self.decoder_x, self.past_len));
+        let yh = mlp(&self.decoder_y, self.future_len);
         (xh, yh)
     }
 }
@@ -302,31 +309,53 @@ impl Decoder {
         x_true: Tensor<3>,
         anchor: Tensor<3>,
     ) -> (Tensor<3>, Tensor<3>) {
+        let (pred, rec) = self.forward_with(past_feature, z, s, x_true, anchor, true);
+        (pred, rec.expect("asked for"))
+    }
+
+    /// [`Self::forward`], with the reconstruction only when `rec`; without it the last block
+    /// skips its `decoder_x` MLP, whose output nothing else reads (sampling: the diversity
+    /// term and inference).
+    ///
+    /// # Shapes
+    /// - as [`Self::forward`]
+    pub fn forward_with(
+        &self,
+        past_feature: Tensor<2>,
+        z: Tensor<2>,
+        s: usize,
+        x_true: Tensor<3>,
+        anchor: Tensor<3>,
+        rec: bool,
+    ) -> (Tensor<3>, Option<Tensor<3>>) {
         // The first block's `x̂_prev` is 0, so its `d` is each agent's own past (one row per
         // agent); the later blocks' differ per sample.
         let rows = repeat_rows3(x_true.clone(), s);
+        let last = self.decompose.len().saturating_sub(1);
         let mut x_hat: Option<Tensor<3>> = None;
         let mut pred: Option<Tensor<3>> = None;
-        let mut rec: Option<Tensor<3>> = None;
-        for block in &self.decompose {
+        let mut sum: Option<Tensor<3>> = None;
+        for (i, block) in self.decompose.iter().enumerate() {
             let d = match x_hat {
                 None => x_true.clone(),
                 Some(x_hat) => rows.clone() - x_hat,
             };
-            let (xh, yh) = block.forward(d, past_feature.clone(), z.clone(), s);
-            x_hat = Some(xh.clone());
+            let (xh, yh) =
+                block.forward_with(d, past_feature.clone(), z.clone(), s, rec || i < last);
             pred = Some(match pred {
                 None => yh,
                 Some(p) => p + yh,
             });
-            rec = Some(match rec {
-                None => xh,
-                Some(r) => r + xh,
-            });
+            if rec && let Some(xh) = &xh {
+                sum = Some(match sum {
+                    None => xh.clone(),
+                    Some(r) => r + xh.clone(),
+                });
+            }
+            x_hat = xh;
         }
         let pred = pred.expect("at least one block");
-        let rec = rec.expect("at least one block");
-        (pred + anchor, rec)
+        (pred + anchor, sum)
     }
 }
 

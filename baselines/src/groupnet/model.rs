@@ -251,12 +251,33 @@ impl GroupNet {
         z: Tensor<2>,
         s: usize,
     ) -> (Tensor<3>, Tensor<3>) {
-        self.decoder.forward(
+        let (pred, rec) = self.decode_with(f, z, s, true);
+        (pred, rec.expect("asked for"))
+    }
+
+    /// [`Self::decode_latent`]'s prediction alone (the last block's reconstruction skipped).
+    ///
+    /// # Shapes
+    /// - `z`: `[B·N·s, Z]`, agent-major
+    /// - returns `[B·N·s, T_f, 2]`
+    pub fn predict_latent(&self, f: &GroupNetFeatures, z: Tensor<2>, s: usize) -> Tensor<3> {
+        self.decode_with(f, z, s, false).0
+    }
+
+    fn decode_with(
+        &self,
+        f: &GroupNetFeatures,
+        z: Tensor<2>,
+        s: usize,
+        rec: bool,
+    ) -> (Tensor<3>, Option<Tensor<3>>) {
+        self.decoder.forward_with(
             f.past_feature.clone(),
             z,
             s,
             f.past.clone(),
             repeat_rows3(f.anchor.clone(), s),
+            rec,
         )
     }
 
@@ -268,7 +289,7 @@ impl GroupNet {
         let a = f.scenes * f.agents;
         let prior = self.prior(repeat_rows(f.past_feature.clone(), k));
         let z = prior.rsample(draws);
-        let (pred, _) = self.decode_latent(f, z, k);
+        let pred = self.predict_latent(f, z, k);
         pred.reshape([a, k, self.settings.future_len, 2])
     }
 

@@ -77,6 +77,19 @@ fn shapes_of_features_samples_and_loss() {
     assert!(floats(loss.total)[0].is_finite());
 }
 
+/// Sampling skips the last block's reconstruction and predicts what the full decoder does.
+#[test]
+fn predicting_without_the_reconstruction_predicts_the_same() {
+    let device = Device::flex();
+    let model = GroupNetConfig::new().init(&device);
+    let batch = SceneBatcher::default().batch_scenes(&scenes(2, 1), &device);
+    let f = model.encode(&batch.observed);
+    let z = Tensor::<2>::random([22 * 3, 32], burn::tensor::Distribution::Default, &device);
+    let (full, _) = model.decode_latent(&f, z.clone(), 3);
+    let alone = model.predict_latent(&f, z, 3);
+    assert_eq!(floats(full), floats(alone));
+}
+
 #[test]
 fn incidence_matrices_follow_the_original() {
     let device = Device::flex();
