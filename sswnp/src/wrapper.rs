@@ -286,7 +286,8 @@ impl<P: Predictor> Sswnp<P> {
     }
 
     /// Every part of [`Self::train_by_view`] at once, each term as [`LossSums`] (the
-    /// predictor's [`Predictor::loss_sums`], `L_ss` as [`crate::noise::masked_mse_sums`]), for
+    /// predictor's [`Predictor::loss_sums`], `L_ss` as [`crate::noise::masked_mse_sums`] or,
+    /// for a loss that sums over scenes, its per-scene sum as it is), for
     /// a step that adds the sums of a batch's parts before it takes the loss.
     ///
     /// # Panics
@@ -294,6 +295,7 @@ impl<P: Predictor> Sswnp<P> {
     /// [`Predictor::splits_loss`] is true).
     pub(crate) fn sums_by_view(&self, batch: SceneBatch) -> Vec<LossPart<LossSums>> {
         let p = &self.predictor;
+        let reduction = p.loss_reduction();
         let mut parts = Vec::new();
         self.parts_by_view(
             batch,
@@ -301,7 +303,13 @@ impl<P: Predictor> Sswnp<P> {
                 p.loss_sums(f, t)
                     .expect("Predictor::splits_loss is true, so loss_sums must return Some")
             },
-            masked_mse_sums,
+            |pred, target, wm| match reduction {
+                LossReduction::Mean => masked_mse_sums(pred, target, wm),
+                // Already a sum over scenes: the halves' add up as they are.
+                LossReduction::SumOverScenes => {
+                    LossSums::new(masked_mse_scene_sum(pred, target, wm), |s| s)
+                }
+            },
             LossSums::add,
             |part| {
                 parts.push(part);

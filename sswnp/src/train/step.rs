@@ -585,6 +585,9 @@ mod tests {
         draws: bool,
         #[module(skip)]
         floor: Option<f64>,
+        /// A summed loss (no floor) that also says it splits: the joined halves then run.
+        #[module(skip)]
+        joined: bool,
     }
 
     #[derive(Clone)]
@@ -642,10 +645,10 @@ mod tests {
             }
         }
         fn loss_sums(&self, f: &SummedF, t: &crate::Target) -> Option<LossSums> {
-            self.floor.map(|_| self.sums(f, t))
+            self.splits_loss().then(|| self.sums(f, t))
         }
         fn splits_loss(&self) -> bool {
-            self.floor.is_some()
+            self.floor.is_some() || self.joined
         }
     }
 
@@ -669,6 +672,7 @@ mod tests {
             enc: LinearConfig::new(8, 6).init(device),
             draws,
             floor: None,
+            joined: false,
         };
         crate::SswnpConfig::new(0.05, 0.1)
             .init(p, 4, device)
@@ -808,6 +812,7 @@ mod tests {
             enc: LinearConfig::new(8, 6).init(device),
             draws,
             floor: Some(floor),
+            joined: false,
         };
         cfg.init(p, 4, device).unwrap()
     }
@@ -850,6 +855,25 @@ mod tests {
             f64::from(la) > floor,
             "the whole batch's mean is above the floor"
         );
+    }
+
+    /// A summed loss that also splits runs the joined halves, with the same streams as the
+    /// summed halves: the same step (so `L_ss` keeps its per-scene sum there).
+    #[test]
+    fn joined_halves_of_a_summed_loss_are_its_summed_halves() {
+        let device = Device::flex().autodiff();
+        let summed_halves = summed(true, true, &device);
+        let mut joined = summed_halves.clone();
+        joined.predictor.joined = true;
+        let batch = crate::SceneBatcher::default().batch_scenes(&summed_scenes(), &device);
+        let (a, ga, _) = step_in_stream(&summed_halves, &batch, &device);
+        let (b, gb, _) = step_in_stream(&joined, &batch, &device);
+        close(&gb, &ga);
+        let (la, lb) = (
+            a.item.loss.into_scalar::<f32>(),
+            b.item.loss.into_scalar::<f32>(),
+        );
+        assert!((la - lb).abs() <= 1e-5 * la.abs(), "{la} vs {lb}");
     }
 
     /// With SSWNP's noise and the model's own draws, each half draws from its own stream (the
