@@ -197,30 +197,16 @@ impl DecomposeBlock {
     /// `d = x_true − x̂_prev` has one row per decoded row (`R = A·s`), or one per agent when
     /// it is the same for an agent's `s` rows (the first block, whose `x̂_prev` is 0): the
     /// convolution and the GRU then run on `A` rows and their state is repeated, the same
-    /// values as on `A·s` rows at a twentieth of the work for GroupNet's 20 samples.
+    /// values as on `A·s` rows at a twentieth of the work for GroupNet's 20 samples. The
+    /// reconstruction `x̂` (the `decoder_x` MLP) is built only when `past`: the last block's
+    /// is read by `L_rec` alone, so sampling skips it.
     ///
     /// # Shapes
     /// - `d`: `[R, T_p, 2]` or `[A, T_p, 2]`, agent-major; `past_feature`: `[A, D]` (one row
     ///   per agent); `z`: `[R, Z]` with `R = A·s`
-    /// - returns `(x̂ [R, T_p, 2], ŷ [R, T_f, 2])`; the conditioning vector is
+    /// - returns `(x̂ [R, T_p, 2] when past, ŷ [R, T_f, 2])`; the conditioning vector is
     ///   `c = concat(past_feature, z)` and the MLPs read `concat(c, h_gru)`.
     pub fn forward(
-        &self,
-        d: Tensor<3>,
-        past_feature: Tensor<2>,
-        z: Tensor<2>,
-        s: usize,
-    ) -> (Tensor<3>, Tensor<3>) {
-        let (xh, yh) = self.forward_with(d, past_feature, z, s, true);
-        (xh.expect("asked for"), yh)
-    }
-
-    /// [`Self::forward`], with the reconstruction `x̂` (the `decoder_x` MLP) only when `past`:
-    /// the last block's is part of the loss's `L_rec` and nothing else, so sampling skips it.
-    ///
-    /// # Shapes
-    /// - as [`Self::forward`]
-    pub fn forward_with(
         &self,
         d: Tensor<3>,
         past_feature: Tensor<2>,
@@ -294,32 +280,16 @@ impl DecoderConfig {
 }
 
 impl Decoder {
-    /// Decodes `s` rows per agent.
+    /// Decodes `s` rows per agent, with the reconstruction only when `rec`; without it the
+    /// last block skips its `decoder_x` MLP, whose output nothing else reads (sampling: the
+    /// diversity term and inference).
     ///
     /// # Shapes
     /// - `past_feature`: `[A, D]`; `z`: `[A·s, Z]` agent-major (the conditioning vector of row
     ///   `a·s + j` is `concat(past_feature[a], z[a·s + j])`); `x_true`: `[A, T_p, 2]` (the
     ///   absolute observed past, one row per agent); `anchor`: `[A·s, 1, 2]`
-    /// - returns `(prediction [A·s, T_f, 2] absolute, reconstruction [A·s, T_p, 2])`
+    /// - returns `(prediction [A·s, T_f, 2] absolute, reconstruction [A·s, T_p, 2] when rec)`
     pub fn forward(
-        &self,
-        past_feature: Tensor<2>,
-        z: Tensor<2>,
-        s: usize,
-        x_true: Tensor<3>,
-        anchor: Tensor<3>,
-    ) -> (Tensor<3>, Tensor<3>) {
-        let (pred, rec) = self.forward_with(past_feature, z, s, x_true, anchor, true);
-        (pred, rec.expect("asked for"))
-    }
-
-    /// [`Self::forward`], with the reconstruction only when `rec`; without it the last block
-    /// skips its `decoder_x` MLP, whose output nothing else reads (sampling: the diversity
-    /// term and inference).
-    ///
-    /// # Shapes
-    /// - as [`Self::forward`]
-    pub fn forward_with(
         &self,
         past_feature: Tensor<2>,
         z: Tensor<2>,
@@ -340,8 +310,7 @@ impl Decoder {
                 None => x_true.clone(),
                 Some(x_hat) => rows.clone() - x_hat,
             };
-            let (xh, yh) =
-                block.forward_with(d, past_feature.clone(), z.clone(), s, rec || i < last);
+            let (xh, yh) = block.forward(d, past_feature.clone(), z.clone(), s, rec || i < last);
             pred = Some(match pred {
                 None => yh,
                 Some(p) => p + yh,
@@ -375,7 +344,8 @@ mod tests {
         let pf = Tensor::<2>::random([a, 256], burn::tensor::Distribution::Default, &device);
         let z = Tensor::<2>::random([a * s, 32], burn::tensor::Distribution::Default, &device);
         let run = |d: Tensor<3>| {
-            let (xh, yh) = block.forward(d, pf.clone(), z.clone(), s);
+            let (xh, yh) = block.forward(d, pf.clone(), z.clone(), s, true);
+            let xh = xh.unwrap();
             let loss = xh.clone().sum() + yh.clone().powi_scalar(2).sum();
             let g = loss.backward();
             let w = block.encoder_past.hh.weight.val().grad(&g).unwrap();

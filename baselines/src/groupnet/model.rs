@@ -271,7 +271,7 @@ impl GroupNet {
         s: usize,
         rec: bool,
     ) -> (Tensor<3>, Option<Tensor<3>>) {
-        self.decoder.forward_with(
+        self.decoder.forward(
             f.past_feature.clone(),
             z,
             s,
