@@ -226,8 +226,9 @@ impl<P: Predictor> Sswnp<P> {
     /// at once and return their sums `s_h`; the sums of the batch `S = s_1 + s_2` are joined
     /// into `L_total` in a small graph of their own, whose derivatives `c = ∂L/∂S` weight
     /// each half's sums in a second pair of concurrent backward passes, `(c · s_h).sum()`:
-    /// `∂L/∂θ = Σ_h c · ∂s_h/∂θ`, the whole batch's gradient. Costs one read between the
-    /// passes, and both halves' graphs are alive at once (as one pass over the batch holds).
+    /// `∂L/∂θ = Σ_h c · ∂s_h/∂θ`, the whole batch's gradient. Costs three small reads between
+    /// the passes (the sums, the joined terms, their derivatives), and both halves' graphs are
+    /// alive at once (as one pass over the batch holds).
     fn backward_joined_halves(&self, batch: SceneBatch) -> Backward {
         let (lambda, per_view) = (self.settings().lambda, self.settings().per_view());
         let device = batch.observed.past.device();
