@@ -167,37 +167,43 @@ pub(super) fn repeat_rows3(x: Tensor<3>, s: usize) -> Tensor<3> {
         .reshape([a * s, t, c])
 }
 
-/// The first layer of a decoder MLP on `e = concat(past_feature, z, h)`, computed as
-/// `W_pf·pf` once per agent (repeated to its `s` rows) `+ W_z·z + W_h·h + b`: the same affine
-/// map with another summation order, without `s` copies of `W_pf·pf`.
-fn first_layer(mlp: &Mlp, pf_proj: Tensor<2>, z: Tensor<2>, h: Tensor<2>, s: usize) -> Tensor<2> {
+/// The first layer of a decoder MLP on `e = concat(past_feature, z, h)`, with every part that
+/// is the same for an agent's `s` rows projected once per agent and repeated: `W_pf·pf`
+/// always, and `W_h·h` too when the GRU state is per agent (the first block, whose `d` is the
+/// agent's own past). The same affine map with another summation order, without `s` copies of
+/// the shared products.
+///
+/// # Shapes
+/// - `pf`: `[A, D_pf]`; `z`: `[A·s, Z]` agent-major; `h`: `[A, H]` or `[A·s, H]`
+/// - returns `[A·s, out]`
+fn first_layer(mlp: &Mlp, pf: Tensor<2>, z: Tensor<2>, h: Tensor<2>, s: usize) -> Tensor<2> {
     let first = &mlp.layers[0];
     let w = first.weight.val();
     let [d_in, out] = w.dims();
-    let (dz, dh) = (z.dims()[1], h.dims()[1]);
+    let (a, dz, dh) = (pf.dims()[0], z.dims()[1], h.dims()[1]);
     let d_pf = d_in - dz - dh;
-    let wz = w.clone().slice([d_pf..d_pf + dz, 0..out]);
-    let wh = w.slice([d_pf + dz..d_in, 0..out]);
-    let mut x = repeat_rows(pf_proj, s) + z.matmul(wz) + h.matmul(wh);
+    let part = |from: usize, to: usize| w.clone().slice([from..to, 0..out]);
+    let mut agent = pf.matmul(part(0, d_pf));
+    let h_per_agent = h.dims()[0] == a;
+    if h_per_agent {
+        agent = agent + h.clone().matmul(part(d_pf + dz, d_in));
+    }
+    let mut x = repeat_rows(agent, s) + z.matmul(part(d_pf, d_pf + dz));
+    if !h_per_agent {
+        x = x + h.matmul(part(d_pf + dz, d_in));
+    }
     if let Some(b) = &first.bias {
         x = x + b.val().unsqueeze_dim::<2>(0);
     }
     x
 }
 
-/// `W_pf·pf` for the first layer of `mlp` (see [`first_layer`]).
-fn pf_projection(mlp: &Mlp, pf: Tensor<2>) -> Tensor<2> {
-    let w = mlp.layers[0].weight.val();
-    let [_, out] = w.dims();
-    let d_pf = pf.dims()[1];
-    pf.matmul(w.slice([0..d_pf, 0..out]))
-}
-
 impl DecomposeBlock {
     /// `d = x_true − x̂_prev` has one row per decoded row (`R = A·s`), or one per agent when
     /// it is the same for an agent's `s` rows (the first block, whose `x̂_prev` is 0): the
-    /// convolution and the GRU then run on `A` rows and their state is repeated, the same
-    /// values as on `A·s` rows at a twentieth of the work for GroupNet's 20 samples. The
+    /// convolution and the GRU then run on `A` rows, and so does the state's product in the
+    /// MLPs' first layers, which is repeated ([`first_layer`]): the same values as on `A·s`
+    /// rows at a twentieth of the work for GroupNet's 20 samples. The
     /// reconstruction `x̂` (the `decoder_x` MLP) is built only when `past`: the last block's
     /// is read by `L_rec` alone, so sampling skips it.
     ///
@@ -224,19 +230,14 @@ impl DecomposeBlock {
             .collect();
         let windows = Tensor::stack::<4>(taps, 3).reshape([rd, t, 2 * CONV_KERNEL]); // c·3 + k
         let embed = relu(linear_rows(&self.conv_past, windows)); // [R, T, 32]
-        let mut state = self.encoder_past.last_state(embed); // [R, 96]
-        if rd != r {
-            assert_eq!(rd * s, r, "d has one row per agent or one per decoded row");
-            state = repeat_rows(state, s);
-        }
+        // [R, 96], or [A, 96] when `d` is per agent: `first_layer` repeats its projection.
+        let state = self.encoder_past.last_state(embed);
+        assert!(
+            rd == r || rd * s == r,
+            "d has one row per agent or one per decoded row"
+        );
         let mlp = |m: &Mlp, out: usize| {
-            let h = first_layer(
-                m,
-                pf_projection(m, past_feature.clone()),
-                z.clone(),
-                state.clone(),
-                s,
-            );
+            let h = first_layer(m, past_feature.clone(), z.clone(), state.clone(), s);
             m.forward_after_first(h).reshape([r, out, 2])
         };
         let xh = past.then(|| mlp(&self.decoder_x, self.past_len));
@@ -348,13 +349,14 @@ mod tests {
             let xh = xh.unwrap();
             let loss = xh.clone().sum() + yh.clone().powi_scalar(2).sum();
             let g = loss.backward();
-            let w = block.encoder_past.hh.weight.val().grad(&g).unwrap();
+            let flat2 = |w: Tensor<2>| w.into_data().iter::<f32>().collect::<Vec<_>>();
+            // The GRU's weights, and the MLPs' first layers, which read the state per agent.
+            let mut grads = flat2(block.encoder_past.hh.weight.val().grad(&g).unwrap());
+            for m in [&block.decoder_x, &block.decoder_y] {
+                grads.extend(flat2(m.layers[0].weight.val().grad(&g).unwrap()));
+            }
             let flat = |t: Tensor<3>| t.into_data().iter::<f32>().collect::<Vec<_>>();
-            (
-                flat(xh),
-                flat(yh),
-                w.into_data().iter::<f32>().collect::<Vec<_>>(),
-            )
+            (flat(xh), flat(yh), grads)
         };
         let once = run(d.clone());
         let each = run(repeat_rows3(d, s));
