@@ -9,15 +9,21 @@ use burn::nn::attention::generate_autoregressive_mask;
 use burn::nn::transformer::TransformerDecoderConfig;
 use burn::prelude::*;
 use burn::tensor::Distribution;
-use sswnp_baselines::autobot::layers::{Memory, decoder_stack, encoder_stack};
+use std::sync::Mutex;
+
+use sswnp_baselines::autobot::layers::{Memory, Target, decoder_stack, encoder_stack};
 use sswnp_baselines::autobot::torch_encoder_stack;
 
-fn max_abs_diff(a: Tensor<3>, b: Tensor<3>) -> f32 {
+fn max_abs_diff<const D: usize>(a: Tensor<D>, b: Tensor<D>) -> f32 {
     (a - b).abs().max().into_scalar::<f32>()
 }
 
+/// This binary's tests draw from the one stream in turn.
+static STREAM: Mutex<()> = Mutex::new(());
+
 #[test]
 fn training_passes_repeat_under_one_seed_and_differ_under_another() {
+    let _turn = STREAM.lock().unwrap_or_else(|e| e.into_inner());
     let device = Device::flex().autodiff();
     device.seed(7);
     let enc = torch_encoder_stack(16, 24, 4, 2, 0.1, &device);
@@ -33,7 +39,7 @@ fn training_passes_repeat_under_one_seed_and_differ_under_another() {
         let h = encoder_stack(&enc, x.clone(), None);
         decoder_stack(
             &dec,
-            h,
+            Target::Rows(h),
             &Memory::Rows(memory.clone()),
             Some(causal.clone()),
             None,
@@ -49,4 +55,59 @@ fn training_passes_repeat_under_one_seed_and_differ_under_another() {
         max_abs_diff(a, other) > 1e-3,
         "the dropout masks did not change"
     );
+}
+
+/// A shared target (AutoBot's seeds) in training draws the dropout masks its expanded rows
+/// draw, in the same order: under one seed both passes give the same output and the same
+/// gradients of the seeds and of the first layer's self-attention.
+#[test]
+fn a_shared_target_draws_the_masks_of_its_expanded_rows() {
+    let _turn = STREAM.lock().unwrap_or_else(|e| e.into_inner());
+    let device = Device::flex().autodiff();
+    device.seed(5);
+    let dec = TransformerDecoderConfig::new(16, 24, 4, 2)
+        .with_norm_first(false)
+        .with_dropout(0.2)
+        .init(&device);
+    // 2 scenes, 3 copies (modes), 2 agents: 12 query rows of 4 steps; 5 memory steps.
+    let (b, c, n, t) = (2, 3, 2, 4);
+    let seq = Tensor::<3>::random([c, t, 16], Distribution::Default, &device).require_grad();
+    let memory = Tensor::<3>::random([b * c * n, 5, 16], Distribution::Default, &device);
+    let shared = Target::Shared {
+        seq: seq.clone(),
+        scenes: b,
+        agents: n,
+    };
+    let rows = Target::Rows(
+        seq.clone()
+            .reshape([1, c, 1, t, 16])
+            .expand([b, c, n, t, 16])
+            .reshape([b * c * n, t, 16]),
+    );
+    let pass = |target: Target, mask: Tensor<3, Bool>| {
+        device.seed(11);
+        decoder_stack(
+            &dec,
+            target,
+            &Memory::Rows(memory.clone()),
+            Some(mask),
+            None,
+        )
+    };
+    let one = generate_autoregressive_mask(1, t, &device);
+    let each = generate_autoregressive_mask(b * c * n, t, &device);
+    // Burn initialises parameters lazily, from the same stream: materialise them first.
+    pass(rows.clone(), each.clone());
+    let want = pass(rows, each);
+    let got = pass(shared, one);
+    let d = max_abs_diff(want.clone(), got.clone());
+    assert!(d < 1e-5, "output max |diff| {d}");
+    let (g_want, g_got) = (want.sum().backward(), got.sum().backward());
+    let ds = max_abs_diff(seq.grad(&g_want).unwrap(), seq.grad(&g_got).unwrap());
+    let mha = &dec.layers[0].self_attn;
+    let dq = max_abs_diff(
+        mha.query.weight.grad(&g_want).unwrap(),
+        mha.query.weight.grad(&g_got).unwrap(),
+    );
+    assert!(ds < 1e-4 && dq < 1e-4, "seeds {ds}, query {dq}");
 }

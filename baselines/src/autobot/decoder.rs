@@ -13,7 +13,7 @@ use burn::tensor::activation::relu;
 
 use super::encoder::torch_encoder_stack;
 use super::init::{torch_decoder, uniform_param, xavier_linear, xavier_uniform_bound};
-use super::layers::{Memory, decoder_stack, encoder_stack, linear_rows};
+use super::layers::{Memory, Target, decoder_stack, encoder_stack, linear_rows};
 use super::masks::guard_empty_rows;
 use super::output::{OutputHead, OutputHeadConfig};
 
@@ -118,7 +118,13 @@ impl AutobotDecoder {
             .expand([c, t, d]);
         let x = Tensor::cat(vec![q, types], 2);
         let x = linear_rows(&self.type_mlp_2, relu(linear_rows(&self.type_mlp_1, x)));
-        let mut x = x.reshape([1, c, 1, t, d]).expand([b, c, n, t, d]);
+        // The same seeds for every scene and agent of a mode: the first layer's
+        // self-attention runs once per mode.
+        let seeds = Target::Shared {
+            seq: x,
+            scenes: b,
+            agents: n,
+        };
 
         // Masks: memory rows (b·c + k)·N + n (guarded), social rows (b·c + k)·T + t from the
         // agents' presence at the last observed step.
@@ -130,17 +136,23 @@ impl AutobotDecoder {
                 .expand([b, c, n, t_obs])
                 .reshape([rows, t_obs]),
         );
-        let causal = generate_autoregressive_mask(rows, t, &device);
+        // One causal mask for every row.
+        let causal = generate_autoregressive_mask(1, t, &device);
         let social_mask = missing
             .slice([0..b, 0..n, t_obs - 1..t_obs])
             .reshape([b, 1, 1, n])
             .expand([b, c, t, n])
             .reshape([b * c * t, n]);
 
+        let mut x: Option<Tensor<5>> = None;
         for (temporal, social) in self.temporal.iter().zip(&self.social) {
+            let target = match x.take() {
+                None => seeds.clone(),
+                Some(x) => Target::Rows(x.reshape([rows, t, d])),
+            };
             let seq = decoder_stack(
                 temporal,
-                x.reshape([rows, t, d]),
+                target,
                 &memory,
                 Some(causal.clone()),
                 Some(memory_mask.clone()),
@@ -150,8 +162,9 @@ impl AutobotDecoder {
                 .swap_dims(2, 3)
                 .reshape([b * c * t, n, d]);
             let soc = encoder_stack(social, soc, Some(social_mask.clone()));
-            x = soc.reshape([b, c, t, n, d]).swap_dims(2, 3);
+            x = Some(soc.reshape([b, c, t, n, d]).swap_dims(2, 3));
         }
+        let x = x.unwrap_or_else(|| seeds.rows().reshape([b, c, n, t, d]));
         self.output.forward(x)
     }
 }

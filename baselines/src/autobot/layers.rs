@@ -165,16 +165,122 @@ fn attend(
         scores = scores.mask_fill(mask.reshape([b, 1, 1, s_k]), mha.min_float);
     }
     if let Some(mask) = mask_attn {
-        scores = scores.mask_fill(mask.reshape([b, 1, s_q, s_k]), mha.min_float);
+        scores = scores.mask_fill(attn_mask(mask), mha.min_float);
     }
-    let weights = if mha.quiet_softmax {
-        quiet_softmax(scores, 3)
-    } else {
-        softmax(scores, 3)
-    };
-    let weights = dropout(&mha.dropout, weights);
+    let weights = dropout(&mha.dropout, attention_weights(mha, scores));
     let context = weights.matmul(v).swap_dims(1, 2).reshape([b * s_q, d]);
     mha.output.forward(context).reshape([b, s_q, d])
+}
+
+/// An attention mask `[batch or 1, seq_q, seq_k]` as `[batch or 1, 1, seq_q, seq_k]`, which
+/// `mask_fill` broadcasts over the heads (and over the batch for one row).
+fn attn_mask(mask: Tensor<3, Bool>) -> Tensor<4, Bool> {
+    mask.unsqueeze_dim(1)
+}
+
+/// The softmax of `MultiHeadAttention`'s scores (quiet or not), over the keys.
+fn attention_weights<const D: usize>(mha: &MultiHeadAttention, scores: Tensor<D>) -> Tensor<D> {
+    if mha.quiet_softmax {
+        quiet_softmax(scores, D - 1)
+    } else {
+        softmax(scores, D - 1)
+    }
+}
+
+/// Whether [`dropout`] changes anything on this device.
+fn dropout_applies(drop: &Dropout, device: &Device) -> bool {
+    drop.training.is_enabled() && device.is_autodiff() && drop.prob != 0.0
+}
+
+/// The query sequences of a decoder stack.
+#[derive(Clone, Debug)]
+pub enum Target {
+    /// `[batch, seq, d]`.
+    Rows(Tensor<3>),
+    /// One sequence per copy, the same for every scene and agent: row `(s·copies + k)·agents
+    /// + n` of the batch is `seq[k]` (AutoBot's seeds, one per mode). The first layer's
+    /// self-attention then projects, scores and normalises each copy once instead of once
+    /// per row; only the dropout of its weights is drawn per row, as on the rows.
+    Shared {
+        /// `[copies, seq, d]`
+        seq: Tensor<3>,
+        /// Scenes `S`.
+        scenes: usize,
+        /// Agents `N` per scene.
+        agents: usize,
+    },
+}
+
+impl Target {
+    /// The sequences as rows, `[S·copies·N, seq, d]` for a shared target.
+    pub fn rows(&self) -> Tensor<3> {
+        match self {
+            Target::Rows(x) => x.clone(),
+            Target::Shared {
+                seq,
+                scenes,
+                agents,
+            } => {
+                let [c, t, d] = seq.dims();
+                seq.clone()
+                    .reshape([1, c, 1, t, d])
+                    .expand([*scenes, c, *agents, t, d])
+                    .reshape([scenes * c * agents, t, d])
+            }
+        }
+    }
+}
+
+/// `attention(x, x, None, mask_attn)` of a shared target's rows, with the projections,
+/// scores and softmax once per copy. The weights' dropout mask has the rows' shape and is
+/// drawn in their order, so a training pass draws what the rows' pass draws; without
+/// dropout every row of a copy is the same and the context and output projection run once
+/// per copy too.
+///
+/// # Shapes
+/// - `seq`: `[copies, seq, d]`; `mask_attn`: `[1, seq, seq]` (one mask for every row)
+/// - returns `[scenes·copies·agents, seq, d]`
+fn shared_self_attention(
+    mha: &MultiHeadAttention,
+    seq: Tensor<3>,
+    scenes: usize,
+    agents: usize,
+    mask_attn: Option<Tensor<3, Bool>>,
+) -> Tensor<3> {
+    let [c, t, d] = seq.dims();
+    let (h, d_k) = (mha.n_heads, mha.d_k);
+    let (b, n) = (scenes, agents);
+    let rows = b * c * n;
+    let heads = |l: &burn::nn::Linear| {
+        linear_rows(l, seq.clone())
+            .reshape([c, t, h, d_k])
+            .swap_dims(1, 2)
+    };
+    let (q, k, v) = (heads(&mha.query), heads(&mha.key), heads(&mha.value));
+    let mut scores = q.matmul(k.transpose()).div_scalar((d_k as f32).sqrt());
+    if let Some(mask) = mask_attn {
+        assert_eq!(
+            mask.dims()[0],
+            1,
+            "a shared target takes one mask for every row"
+        );
+        scores = scores.mask_fill(attn_mask(mask), mha.min_float);
+    }
+    let weights = attention_weights(mha, scores); // [c, h, t, t]
+    if !dropout_applies(&mha.dropout, &seq.device()) {
+        let context = weights.matmul(v).swap_dims(1, 2).reshape([c * t, d]);
+        let out = mha.output.forward(context).reshape([1, c, 1, t, d]);
+        return out.expand([b, c, n, t, d]).reshape([rows, t, d]);
+    }
+    let weights = weights
+        .reshape([1, c, 1, h, t, t])
+        .expand([b, c, n, h, t, t]);
+    let context = dropout(&mha.dropout, weights)
+        .matmul(v.reshape([1, c, 1, h, t, d_k]))
+        .reshape([rows, h, t, d_k])
+        .swap_dims(1, 2)
+        .reshape([rows * t, d]);
+    mha.output.forward(context).reshape([rows, t, d])
 }
 
 fn post_norm_only(norm_first: bool) {
@@ -215,19 +321,21 @@ pub fn encoder_stack(
 /// `TransformerDecoderLayer::forward` (post-LN).
 fn decoder_layer(
     layer: &TransformerDecoderLayer,
-    x: Tensor<3>,
+    target: Target,
     memory: &Memory,
     target_mask_attn: Option<Tensor<3, Bool>>,
     memory_mask_pad: Option<Tensor<2, Bool>>,
 ) -> Tensor<3> {
     post_norm_only(layer.norm_first);
-    let a = attention(
-        &layer.self_attn,
-        x.clone(),
-        x.clone(),
-        None,
-        target_mask_attn,
-    );
+    let x = target.rows();
+    let a = match target {
+        Target::Rows(x) => attention(&layer.self_attn, x.clone(), x, None, target_mask_attn),
+        Target::Shared {
+            seq,
+            scenes,
+            agents,
+        } => shared_self_attention(&layer.self_attn, seq, scenes, agents, target_mask_attn),
+    };
     let x = layer.norm_1.forward(x + dropout(&layer.dropout, a));
     let (k, v) = memory.keys_values(&layer.cross_attn);
     let c = attend(&layer.cross_attn, x.clone(), k, v, memory_mask_pad, None);
@@ -239,26 +347,28 @@ fn decoder_layer(
 /// `TransformerDecoder::forward` with a target attention mask and a memory padding mask.
 ///
 /// # Shapes
-/// - `target`: `[batch, seq, d]`; `memory`: `[batch, seq_m, d]` as rows or shared
-/// - `target_mask_attn`: `[batch, seq, seq]`; `memory_mask_pad`: `[batch, seq_m]`
+/// - `target`: `[batch, seq, d]` as rows or shared; `memory`: `[batch, seq_m, d]` as rows or
+///   shared
+/// - `target_mask_attn`: `[batch, seq, seq]`, or `[1, seq, seq]` for every row (what a shared
+///   target takes); `memory_mask_pad`: `[batch, seq_m]`
 /// - returns `[batch, seq, d]`
 pub fn decoder_stack(
     decoder: &TransformerDecoder,
-    mut target: Tensor<3>,
+    mut target: Target,
     memory: &Memory,
     target_mask_attn: Option<Tensor<3, Bool>>,
     memory_mask_pad: Option<Tensor<2, Bool>>,
 ) -> Tensor<3> {
     for layer in &decoder.layers {
-        target = decoder_layer(
+        target = Target::Rows(decoder_layer(
             layer,
             target,
             memory,
             target_mask_attn.clone(),
             memory_mask_pad.clone(),
-        );
+        ));
     }
-    target
+    target.rows()
 }
 
 #[cfg(test)]
@@ -333,7 +443,7 @@ mod tests {
         );
         let ours = decoder_stack(
             &dec,
-            target,
+            Target::Rows(target),
             &Memory::Rows(memory),
             Some(causal),
             Some(pad_mask(&device)),
@@ -359,12 +469,18 @@ mod tests {
             .unsqueeze_dim::<5>(1)
             .expand([b, c, n, 5, 16])
             .reshape([b * c * n, 5, 16]);
-        let rows = decoder_stack(&dec, target.clone(), &Memory::Rows(expanded), None, None);
+        let rows = decoder_stack(
+            &dec,
+            Target::Rows(target.clone()),
+            &Memory::Rows(expanded),
+            None,
+            None,
+        );
         let shared = Memory::Shared {
             context: context.clone(),
             copies: c,
         };
-        let ours = decoder_stack(&dec, target, &shared, None, None);
+        let ours = decoder_stack(&dec, Target::Rows(target), &shared, None, None);
         let d = max_abs_diff(rows.clone(), ours.clone());
         assert!(d < 1e-5, "output max |diff| {d}");
         let g_rows = rows.powi_scalar(2).sum().backward();
@@ -381,6 +497,52 @@ mod tests {
         assert!(
             dc < 1e-4 && dk < 1e-4,
             "context grad {dc}, key weight grad {dk}"
+        );
+    }
+
+    /// A shared target decodes as its expanded rows, in its output and in the gradients of
+    /// the seeds and of the shared self-attention's projections. Without dropout (its per-copy
+    /// path); `tests/autobot_layers.rs` checks it with dropout, where the masks must match.
+    #[test]
+    fn a_shared_target_decodes_as_its_expanded_rows() {
+        let device = Device::flex().autodiff();
+        let dec = TransformerDecoderConfig::new(16, 24, 4, 2)
+            .with_norm_first(false)
+            .with_dropout(0.0)
+            .init(&device);
+        // 2 scenes, 3 copies (modes), 2 agents: 12 query rows of 4 steps; 5 memory steps.
+        let (b, c, n, t) = (2, 3, 2, 4);
+        let seq = Tensor::<3>::random([c, t, 16], Distribution::Default, &device).require_grad();
+        let memory = Tensor::<3>::random([b * c * n, 5, 16], Distribution::Default, &device);
+        let shared = Target::Shared {
+            seq: seq.clone(),
+            scenes: b,
+            agents: n,
+        };
+        let rows = Target::Rows(shared.rows());
+        let run = |target: Target, mask: Tensor<3, Bool>| {
+            decoder_stack(
+                &dec,
+                target,
+                &Memory::Rows(memory.clone()),
+                Some(mask),
+                Some(pad_mask(&device).repeat_dim(0, 4)),
+            )
+        };
+        let want = run(rows, generate_autoregressive_mask(b * c * n, t, &device));
+        let got = run(shared, generate_autoregressive_mask(1, t, &device));
+        let d = max_abs_diff(want.clone(), got.clone());
+        assert!(d < 1e-5, "output max |diff| {d}");
+        let (g_want, g_got) = (want.sum().backward(), got.sum().backward());
+        let grad = |w: &burn::module::Param<Tensor<2>>| {
+            max_abs_diff(w.grad(&g_want).unwrap(), w.grad(&g_got).unwrap())
+        };
+        let ds = max_abs_diff(seq.grad(&g_want).unwrap(), seq.grad(&g_got).unwrap());
+        let mha = &dec.layers[0].self_attn;
+        let (dq, dv) = (grad(&mha.query.weight), grad(&mha.value.weight));
+        assert!(
+            ds < 1e-4 && dq < 1e-4 && dv < 1e-4,
+            "seeds {ds}, query {dq}, value {dv}"
         );
     }
 
