@@ -57,17 +57,24 @@ fn training_passes_repeat_under_one_seed_and_differ_under_another() {
     );
 }
 
-/// A shared target (AutoBot's seeds) in training draws the dropout masks its expanded rows
-/// draw, in the same order: under one seed both passes give the same output and the same
-/// gradients of the seeds and of the first layer's self-attention.
+/// A shared target (AutoBot's seeds) decodes as its expanded rows, in the output and in the
+/// gradients of the seeds and of the first layer's self-attention. With dropout in training it
+/// must draw the rows' masks in their order (both passes under one seed); without, it takes
+/// its per-copy path.
 #[test]
-fn a_shared_target_draws_the_masks_of_its_expanded_rows() {
+fn a_shared_target_decodes_as_its_expanded_rows() {
     let _turn = STREAM.lock().unwrap_or_else(|e| e.into_inner());
+    for dropout in [0.2, 0.0] {
+        shared_against_rows(dropout);
+    }
+}
+
+fn shared_against_rows(dropout: f64) {
     let device = Device::flex().autodiff();
     device.seed(5);
     let dec = TransformerDecoderConfig::new(16, 24, 4, 2)
         .with_norm_first(false)
-        .with_dropout(0.2)
+        .with_dropout(dropout)
         .init(&device);
     // 2 scenes, 3 copies (modes), 2 agents: 12 query rows of 4 steps; 5 memory steps.
     let (b, c, n, t) = (2, 3, 2, 4);
@@ -101,13 +108,16 @@ fn a_shared_target_draws_the_masks_of_its_expanded_rows() {
     let want = pass(rows, each);
     let got = pass(shared, one);
     let d = max_abs_diff(want.clone(), got.clone());
-    assert!(d < 1e-5, "output max |diff| {d}");
+    assert!(d < 1e-5, "dropout {dropout}: output max |diff| {d}");
     let (g_want, g_got) = (want.sum().backward(), got.sum().backward());
+    let grad = |w: &burn::module::Param<Tensor<2>>| {
+        max_abs_diff(w.grad(&g_want).unwrap(), w.grad(&g_got).unwrap())
+    };
     let ds = max_abs_diff(seq.grad(&g_want).unwrap(), seq.grad(&g_got).unwrap());
     let mha = &dec.layers[0].self_attn;
-    let dq = max_abs_diff(
-        mha.query.weight.grad(&g_want).unwrap(),
-        mha.query.weight.grad(&g_got).unwrap(),
+    let (dq, dv) = (grad(&mha.query.weight), grad(&mha.value.weight));
+    assert!(
+        ds < 1e-4 && dq < 1e-4 && dv < 1e-4,
+        "dropout {dropout}: seeds {ds}, query {dq}, value {dv}"
     );
-    assert!(ds < 1e-4 && dq < 1e-4, "seeds {ds}, query {dq}");
 }

@@ -500,52 +500,6 @@ mod tests {
         );
     }
 
-    /// A shared target decodes as its expanded rows, in its output and in the gradients of
-    /// the seeds and of the shared self-attention's projections. Without dropout (its per-copy
-    /// path); `tests/autobot_layers.rs` checks it with dropout, where the masks must match.
-    #[test]
-    fn a_shared_target_decodes_as_its_expanded_rows() {
-        let device = Device::flex().autodiff();
-        let dec = TransformerDecoderConfig::new(16, 24, 4, 2)
-            .with_norm_first(false)
-            .with_dropout(0.0)
-            .init(&device);
-        // 2 scenes, 3 copies (modes), 2 agents: 12 query rows of 4 steps; 5 memory steps.
-        let (b, c, n, t) = (2, 3, 2, 4);
-        let seq = Tensor::<3>::random([c, t, 16], Distribution::Default, &device).require_grad();
-        let memory = Tensor::<3>::random([b * c * n, 5, 16], Distribution::Default, &device);
-        let shared = Target::Shared {
-            seq: seq.clone(),
-            scenes: b,
-            agents: n,
-        };
-        let rows = Target::Rows(shared.rows());
-        let run = |target: Target, mask: Tensor<3, Bool>| {
-            decoder_stack(
-                &dec,
-                target,
-                &Memory::Rows(memory.clone()),
-                Some(mask),
-                Some(pad_mask(&device).repeat_dim(0, 4)),
-            )
-        };
-        let want = run(rows, generate_autoregressive_mask(b * c * n, t, &device));
-        let got = run(shared, generate_autoregressive_mask(1, t, &device));
-        let d = max_abs_diff(want.clone(), got.clone());
-        assert!(d < 1e-5, "output max |diff| {d}");
-        let (g_want, g_got) = (want.sum().backward(), got.sum().backward());
-        let grad = |w: &burn::module::Param<Tensor<2>>| {
-            max_abs_diff(w.grad(&g_want).unwrap(), w.grad(&g_got).unwrap())
-        };
-        let ds = max_abs_diff(seq.grad(&g_want).unwrap(), seq.grad(&g_got).unwrap());
-        let mha = &dec.layers[0].self_attn;
-        let (dq, dv) = (grad(&mha.query.weight), grad(&mha.value.weight));
-        assert!(
-            ds < 1e-4 && dq < 1e-4 && dv < 1e-4,
-            "seeds {ds}, query {dq}, value {dv}"
-        );
-    }
-
     #[test]
     fn dropout_keeps_one_minus_p_scaled_and_is_off_outside_autodiff_training() {
         let drop = DropoutConfig::new(0.3).init();
