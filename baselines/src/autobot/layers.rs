@@ -37,7 +37,7 @@ pub use crate::common::linear::linear_rows;
 /// - `x`: any; returns the same
 pub fn dropout<const D: usize>(drop: &Dropout, x: Tensor<D>) -> Tensor<D> {
     let device = x.device();
-    if !drop.training.is_enabled() || !device.is_autodiff() || drop.prob == 0.0 {
+    if !dropout_applies(drop, &device) {
         return x;
     }
     let seed = sswnp::draw::device_seed(&device);
